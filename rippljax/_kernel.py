@@ -1,0 +1,65 @@
+"""The indentation kernel of eq. (1) and the pile-up laws that set its side lobes.
+
+In units of σ the kernel is ``S(u) = -g(u) + α g(u-2) + α g(u+2)`` with
+``g(u) = exp(-u²/2)``: a Gaussian pit under the tip and two pile-up lobes 2σ
+ahead and behind. The solver needs its first and second derivatives (the
+interaction potential is stored as the fields W' and W''), so they are given in
+closed form here rather than by autodiff of ``S``.
+"""
+
+from __future__ import annotations
+
+import math
+
+import jax.numpy as jnp
+
+#: Distance (in σ) beyond which every term of the kernel is below 4e-6 of its peak.
+KERNEL_REACH = 7.0
+
+
+def alpha_1d() -> float:
+    """Pile-up factor of the 1D model: ∫S du = 0 (volume conserved) gives α = 1/2."""
+    return 0.5
+
+
+def alpha_3d() -> float:
+    """Pile-up factor of the axisymmetric problem, eq. (4) solved in closed form.
+
+    Eq. (4) asks ``∫_0^∞ [-g(r) + α g(r-2) + α g(r+2)] r dr = 0``. With
+    ``∫_0^∞ g(r) r dr = 1`` and
+    ``∫_0^∞ [g(r-2) + g(r+2)] r dr = 2 e^{-2} + 2√(2π) erf(√2)`` (shift r = u ± 2
+    and collect the Gaussian moments), α = 1 / that integral, i.e.
+    ``(e²/2) / (1 + e²·√(2π)·erf(√2))`` as the paper's appendix A.1.1 states.
+    """
+    e2 = math.exp(2.0)
+    return (e2 / 2.0) / (1.0 + e2 * math.sqrt(2.0 * math.pi) * math.erf(math.sqrt(2.0)))
+
+
+def kernel(u, alpha):
+    """S(u): the surface growth rate of eq. (1) per unit N, u = (x - x0)/σ."""
+    g0 = jnp.exp(-0.5 * u * u)
+    gm = jnp.exp(-0.5 * (u - 2.0) ** 2)
+    gp = jnp.exp(-0.5 * (u + 2.0) ** 2)
+    return -g0 + alpha * (gm + gp)
+
+
+def kernel_d1_d2(u, alpha):
+    """First and second derivatives S'(u), S''(u), sharing the three exponentials."""
+    um, up = u - 2.0, u + 2.0
+    g0 = jnp.exp(-0.5 * u * u)
+    gm = jnp.exp(-0.5 * um * um)
+    gp = jnp.exp(-0.5 * up * up)
+    # g' = -u g, g'' = (u² - 1) g
+    d1 = u * g0 - alpha * (um * gm + up * gp)
+    d2 = -(u * u - 1.0) * g0 + alpha * ((um * um - 1.0) * gm + (up * up - 1.0) * gp)
+    return d1, d2
+
+
+def kernel_curvature_at_centre(alpha) -> float:
+    """S''(0) = 1 + 6α·e⁻²: the stiffness a pit adds per unit of growth at its centre.
+
+    With α = 1/2 this is 1 + 3e⁻² = 1.406, the number of the paper's criterion
+    ``k < 1.406 N0 / (σ v)`` (appendix A.1.2): the pit's curvature after the time
+    σ/v must exceed the spring's.
+    """
+    return 1.0 + 6.0 * alpha * math.exp(-2.0)

@@ -1,0 +1,49 @@
+"""Figures in the manner of the paper's figure 3: profile, tip trajectory, lateral force."""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+def plot_line(sim, obs, path) -> None:
+    """Write a three-panel figure of one simulated line to ``path`` (PNG)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    scene = sim.scene
+    x_um = np.asarray(sim.x_nm) / 1e3
+    h = np.asarray(sim.height_nm)
+    fig, axes = plt.subplots(3, 1, figsize=(7.5, 7.5), sharex=True, constrained_layout=True)
+    ax = axes[0]
+    ax.plot(x_um, h, color="k", lw=1.0)
+    length = float(scene.length_um)
+    ax.axvspan(0.2 * length, 0.8 * length, color="0.92", zorder=0, label="steady part")
+    ax.set_ylabel("height h (nm)")
+    lam = obs.wavelength_nm
+    title = (
+        f"σ = {float(scene.sigma_nm):g} nm, N = {float(scene.N_nm_s):g} nm/s, "
+        f"N0 = {float(scene.N0_J_s):.3g} J/s, k = {float(scene.k_N_m):g} N/m, v = {float(scene.v_um_s):g} µm/s"
+    )
+    summary = (
+        f"Γ = {float(obs.Gamma):.3f}: "
+        + (f"λ = {float(lam):.1f} nm, A = {float(obs.amplitude_nm):.3f} nm" if bool(obs.rippled) else "no ripples")
+    )
+    ax.set_title(title + "\n" + summary, fontsize=9)
+    ax.legend(loc="upper right", fontsize=8)
+    if sim.support_nm is not None:
+        support_um = np.asarray(sim.support_nm) / 1e3
+        if sim.tip_nm is not None:
+            axes[1].plot(support_um, np.asarray(sim.tip_nm) / 1e3, color="C0", lw=1.0, label="tip x0")
+            axes[1].plot(support_um, support_um, color="0.5", lw=0.8, ls="--", label="support vt")
+            axes[1].legend(loc="upper left", fontsize=8)
+        axes[1].set_ylabel("position (µm)")
+        if sim.lateral_force_nN is not None:
+            axes[2].plot(support_um, np.asarray(sim.lateral_force_nN), color="C3", lw=1.0)
+        axes[2].set_ylabel("lateral force F_L (nN)")
+        axes[2].set_xlabel("x, support position vt (µm)")
+    else:
+        axes[2].set_xlabel("x (µm)")
+    fig.savefig(path, dpi=120)
+    plt.close(fig)

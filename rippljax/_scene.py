@@ -1,0 +1,170 @@
+"""Scene: one AFM scan line, its physical parameters and what it asks the solver for.
+
+Numeric parameters are pytree leaves, so ``jit``, ``vmap`` and ``grad`` see them;
+what selects effects and outputs is static (``eqx.field(static=True)``), so a
+scene that does not ask for the tip trajectory compiles to a solver that never
+builds one.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import equinox as eqx
+import jax.numpy as jnp
+
+from ._kernel import alpha_1d, alpha_3d
+
+PILEUP_LAWS = ("1d", "3d", "custom")
+
+
+@dataclasses.dataclass(frozen=True)
+class Outputs:
+    """Which per-step records the solver keeps (the final profile is always kept).
+
+    trajectory: tip position x0(t) and support position vt at every step.
+    lateral_force: F_L(t) = k (vt - x0) at every step.
+    """
+
+    trajectory: bool = False
+    lateral_force: bool = False
+
+    @property
+    def per_step(self) -> bool:
+        return self.trajectory or self.lateral_force
+
+
+class Scene(eqx.Module):
+    """One scan line in the paper's units.
+
+    sigma_nm: tip half-width σ (nm); N_nm_s: indentation rate N (nm/s);
+    N0_J_s: growth rate of the interaction potential N0 (J/s); k_N_m: lateral
+    stiffness k (N/m); v_um_s: scan velocity v (µm/s); length_um: line length
+    (µm); alpha: pile-up factor of eq. (1), set by ``pileup``.
+    """
+
+    sigma_nm: float
+    N_nm_s: float
+    N0_J_s: float
+    k_N_m: float
+    v_um_s: float
+    length_um: float
+    alpha: float
+    pileup: str = eqx.field(static=True, default="1d")
+    outputs: Outputs = eqx.field(static=True, default=Outputs())
+
+    # -- dimensionless groups (DESIGN.md section 2) -------------------------
+    @property
+    def Gamma(self):
+        """Γ = N0 / (k σ v): the one group that sets the tip's motion."""
+        return self.N0_J_s * 1e15 / (self.k_N_m * self.sigma_nm * self.v_um_s)
+
+    @property
+    def length_over_sigma(self):
+        return self.length_um * 1e3 / self.sigma_nm
+
+    @property
+    def height_scale_nm(self):
+        """N σ / v in nm: h = (Nσ/v) · W/Γ with W the dimensionless potential."""
+        return self.N_nm_s * self.sigma_nm / (self.v_um_s * 1e3)
+
+    @property
+    def force_scale_nN(self):
+        """k σ in nN per unit of dimensionless spring extension."""
+        return self.k_N_m * self.sigma_nm
+
+    def replace(self, **changes) -> "Scene":
+        """A copy with some fields changed (``pileup`` recomputes α)."""
+        fields = {f.name: getattr(self, f.name) for f in dataclasses.fields(self)}
+        if "pileup" in changes and "alpha" not in changes:
+            changes["alpha"] = _alpha_for(changes["pileup"], None)
+        fields.update(changes)
+        return Scene(**fields)
+
+
+def _alpha_for(pileup: str, alpha):
+    if pileup == "1d":
+        return alpha_1d()
+    if pileup == "3d":
+        return alpha_3d()
+    if pileup == "custom":
+        if alpha is None:
+            raise ValueError("alpha: a custom pile-up law needs a value of alpha")
+        return alpha
+    raise ValueError(f"pileup: expected one of {PILEUP_LAWS}, got {pileup!r}")
+
+
+def make_scene(
+    *,
+    sigma_nm=50.0,
+    N_nm_s=100.0,
+    N0_J_s=0.6e-12,
+    k_N_m=2.0,
+    v_um_s=10.0,
+    length_um=10.0,
+    pileup: str = "1d",
+    alpha=None,
+    trajectory: bool = False,
+    lateral_force: bool = False,
+) -> Scene:
+    """Build a scene; defaults are the paper's figure 3(a).
+
+    ``pileup`` is "1d" (α = 1/2, volume conserved), "3d" (α from eq. 4) or
+    "custom"; passing ``alpha`` alone selects "custom".
+    """
+    if alpha is not None and pileup == "1d":
+        pileup = "custom"
+    return Scene(
+        sigma_nm=sigma_nm,
+        N_nm_s=N_nm_s,
+        N0_J_s=N0_J_s,
+        k_N_m=k_N_m,
+        v_um_s=v_um_s,
+        length_um=length_um,
+        alpha=_alpha_for(pileup, alpha),
+        pileup=pileup,
+        outputs=Outputs(trajectory=trajectory, lateral_force=lateral_force),
+    )
+
+
+# Figure 3 of the paper: σ = 50 nm, k = 2 N/m, v = 10 µm/s, U0/A = 6e-6 J/m, so
+# N0 = 6e-6 J/m · N scales with N (DESIGN.md section 1).
+_FIGURE_3_N = {"a": 100.0, "b": 10.0, "c": 250.0}
+U0_OVER_A_J_M = 12e-15 / 2e-9
+
+
+def figure_3(panel: str = "a", **overrides) -> Scene:
+    """The scene of the paper's figure 3(a), (b) or (c); keywords override."""
+    if panel not in _FIGURE_3_N:
+        raise ValueError(f"panel: expected 'a', 'b' or 'c', got {panel!r}")
+    N = _FIGURE_3_N[panel]
+    params = dict(N_nm_s=N, N0_J_s=U0_OVER_A_J_M * N * 1e-9)
+    params.update(overrides)
+    return make_scene(**params)
+
+
+def validate_scene(scene: Scene) -> None:
+    """Raise ValueError naming the first parameter that is not physical.
+
+    Works on concrete values only (call it before tracing).
+    """
+    checks = [
+        ("sigma_nm", True),
+        ("k_N_m", True),
+        ("v_um_s", True),
+        ("length_um", True),
+        ("N_nm_s", False),
+        ("N0_J_s", False),
+    ]
+    for name, strictly_positive in checks:
+        value = float(jnp.asarray(getattr(scene, name)))
+        if not math.isfinite(value):
+            raise ValueError(f"{name}: must be a finite number, got {value}")
+        if strictly_positive and value <= 0:
+            raise ValueError(f"{name}: must be positive, got {value}")
+        if not strictly_positive and value < 0:
+            raise ValueError(f"{name}: must not be negative, got {value}")
+    alpha = float(jnp.asarray(scene.alpha))
+    if not math.isfinite(alpha) or alpha < 0:
+        raise ValueError(f"alpha: must be a finite number >= 0, got {alpha}")

@@ -1,0 +1,83 @@
+"""``simulate``: a scene in physical units in, a :class:`Simulation` in physical units out."""
+
+from __future__ import annotations
+
+import functools
+import math
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+
+from ._scene import Scene
+from ._solver import Carry, Layout, SmoothTracker, layout_for, solve_line
+
+
+class Simulation(eqx.Module):
+    """One simulated line.
+
+    x_nm, height_nm: the final profile h(x) on the solver grid (the line runs
+    from 0 to length_um, with a margin of 8σ on each side). tip_nm, support_nm,
+    time_s, lateral_force_nN: per-step records, ``None`` unless the scene's
+    outputs ask for them. slips: slip statistics in dimensionless units, which
+    :func:`rippljax.observables` turns into λ and the slip count.
+    """
+
+    scene: Scene
+    x_nm: jax.Array
+    height_nm: jax.Array
+    slips: Carry
+    tip_nm: jax.Array | None = None
+    support_nm: jax.Array | None = None
+    time_s: jax.Array | None = None
+    lateral_force_nN: jax.Array | None = None
+
+
+def concrete_length_over_sigma(scene: Scene) -> float:
+    try:
+        value = float(scene.length_over_sigma)
+    except (jax.errors.ConcretizationTypeError, TypeError) as error:
+        raise ValueError(
+            "length_um/sigma_nm: the array sizes depend on the line length in units of σ; "
+            "when tracing the scene, pass layout=rippljax.layout_for(L_over_sigma, solver)"
+        ) from error
+    if not math.isfinite(value) or value <= 0:
+        raise ValueError(f"length_um: the line must be longer than zero, got L/σ = {value}")
+    return value
+
+
+def simulate(scene: Scene, solver=None, *, layout: Layout | None = None) -> Simulation:
+    """Simulate one line of ``scene`` with ``solver`` (default :class:`SmoothTracker`).
+
+    Differentiable in every numeric field of the scene. The array sizes come
+    from the line length in units of σ; under ``jax.grad`` with respect to σ or
+    the length they are fixed at the primal value, and the grid stretches.
+    """
+    solver = SmoothTracker() if solver is None else solver
+    if layout is None:
+        layout = layout_for(concrete_length_over_sigma(scene), solver)
+    return _simulate(scene, solver, layout)
+
+
+@functools.partial(jax.jit, static_argnames=("solver", "layout"))
+def _simulate(scene: Scene, solver, layout: Layout) -> Simulation:
+    raw = solve_line(scene, solver, layout)
+    sigma = scene.sigma_nm
+    tip_nm = support_nm = time_s = force = None
+    if raw.tip is not None:
+        support_nm = raw.support * sigma
+        time_s = support_nm / (scene.v_um_s * 1e3)
+        if scene.outputs.trajectory:
+            tip_nm = raw.tip * sigma
+        if scene.outputs.lateral_force:
+            force = scene.force_scale_nN * (raw.support - raw.tip)
+    return Simulation(
+        scene=scene,
+        x_nm=raw.xi * sigma,
+        height_nm=scene.height_scale_nm * raw.W_hat,
+        slips=raw.carry._replace(dW=None, d2W=None, tip_guess=None),
+        tip_nm=tip_nm,
+        support_nm=support_nm,
+        time_s=time_s,
+        lateral_force_nN=force,
+    )

@@ -1,0 +1,369 @@
+"""The line solver: ``lax.scan`` over support steps, the surface as two fields, the tip tracked.
+
+State (dimensionless, DESIGN.md section 2): the interaction potential per unit Γ,
+stored as its derivatives Ŵ' and Ŵ'' on a uniform grid (W = Γ·Ŵ, h = (Nσ/v)·Ŵ),
+and the tip position ξ. Each step of the support s → s + Δs
+
+1. finds the tip's equilibrium φ(ξ) = ξ + W'(ξ) = s from its carried guess
+   (Newton on the C¹ Hermite interpolant; the gradient is attached by one
+   implicit-function step, so it is the exact dξ = -∂φ/φ');
+2. looks ahead on the tip's rising branch of φ for the fold φ* (where φ' = 0);
+3. if the branch vanishes inside the step, locates the fold instant s* and
+   the landing point ξ_L (where φ next rises through s*), and splits the step's
+   deposit between the old and the new position;
+4. deposits the kernel of eq. (1) in a window around the tip only.
+
+Two trackers share this loop. :class:`SmoothTracker` locates the fold *within*
+the step with the potential interpolated to s* (the event-consistent tracker of
+DESIGN.md section 4): a fold that crosses a step boundary changes nothing
+discontinuously, so ``jax.grad`` of the observables agrees with finite
+differences. :class:`QuasistaticTracker` lets the tip jump at the end of the
+step in which its minimum vanished: the plain exact tracker, used at a fine
+support step to validate the smooth one.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import NamedTuple
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+from jax import lax
+
+from ._hermite import hermite
+from ._kernel import KERNEL_REACH, kernel_d1_d2
+from ._scene import Scene
+
+#: Grid margin (σ) on both sides of the line, so every deposit stays on the grid.
+GRID_MARGIN = KERNEL_REACH + 1.0
+#: Window around the tip: behind it the deposit reach, ahead of it the deposit
+#: reach plus room for the fold and the landing search (past it the surface is
+#: untouched, so a landing there is at ξ = s exactly).
+WINDOW_BEHIND = KERNEL_REACH + 0.5
+WINDOW_AHEAD = KERNEL_REACH + 1.5
+#: Steps per checkpointed chunk: backprop stores the fields once per chunk and
+#: recomputes the chunk, so gradient memory grows with line/chunk, not line×steps.
+CHUNK = 64
+
+
+class SmoothTracker(eqx.Module):
+    """Event-consistent quasi-static tracker: accurate at coarse steps, smooth for AD.
+
+    support_step: Δs in units of σ; grid_step: grid spacing in units of σ.
+    Bias against the converged answer and AD-against-FD agreement are measured
+    in ``benchmarks/`` and the tests; see the README.
+    """
+
+    support_step: float = eqx.field(static=True, default=0.02)
+    grid_step: float = eqx.field(static=True, default=0.04)
+    newton_iterations: int = eqx.field(static=True, default=4)
+
+    event_consistent = True
+
+
+class QuasistaticTracker(eqx.Module):
+    """The exact tracker: the tip jumps at the end of the step in which its minimum vanished.
+
+    The slip time is quantised to the step, so it needs a fine support step;
+    it is the reference the smooth tracker is validated against.
+    """
+
+    support_step: float = eqx.field(static=True, default=0.005)
+    grid_step: float = eqx.field(static=True, default=0.04)
+    newton_iterations: int = eqx.field(static=True, default=4)
+
+    event_consistent = False
+
+
+SOLVERS = {"smooth": SmoothTracker, "quasistatic": QuasistaticTracker}
+
+
+class Layout(NamedTuple):
+    """Static array sizes of one line (shapes must be known to ``jit``)."""
+
+    n_steps: int
+    n_nodes: int
+    n_behind: int
+    n_window: int
+
+
+def layout_for(length_over_sigma: float, solver) -> Layout:
+    """Array sizes for a line of the given length (in σ) at the solver's resolution."""
+    L = float(length_over_sigma)
+    n_steps = CHUNK * max(1, math.ceil(L / solver.support_step / CHUNK))
+    n_nodes = math.ceil((L + 2 * GRID_MARGIN) / solver.grid_step) + 1
+    n_behind = math.ceil(WINDOW_BEHIND / solver.grid_step)
+    n_window = n_behind + math.ceil(WINDOW_AHEAD / solver.grid_step) + 1
+    if n_window > n_nodes:
+        n_nodes = n_window
+    return Layout(n_steps, n_nodes, n_behind, n_window)
+
+
+class Carry(NamedTuple):
+    dW: jax.Array  # Ŵ' on the grid
+    d2W: jax.Array  # Ŵ'' on the grid
+    tip_guess: jax.Array
+    n_slips: jax.Array
+    last_landing: jax.Array
+    steady_first: jax.Array
+    steady_last: jax.Array
+    steady_count: jax.Array
+    taper_sum: jax.Array
+    taper_spacing_sum: jax.Array
+
+
+class LineResult(NamedTuple):
+    """Raw solver output in dimensionless units (see :func:`rippljax.simulate`)."""
+
+    xi: jax.Array
+    W_hat: jax.Array
+    carry: Carry
+    tip: jax.Array | None
+    support: jax.Array | None
+
+
+def _newton_bracketed(Pw, Qw, xa, dx, target, lo, hi, guess, iterations):
+    """Root of ξ + P(ξ) = target in [lo, hi] (f(lo) <= 0 <= f(hi)); Newton, bisection if it strays.
+
+    Runs without gradients: the caller attaches the implicit derivative.
+    """
+    x = jnp.clip(guess, lo, hi)
+    for _ in range(iterations):
+        p, dp, _ = hermite(Pw, Qw, xa, dx, x)
+        f = x + p - target
+        fp = 1.0 + dp
+        below = f < 0
+        lo = jnp.where(below, x, lo)
+        hi = jnp.where(below, hi, x)
+        step = x - f / jnp.where(fp > 0, fp, 1.0)
+        ok = (fp > 0) & (step >= lo) & (step <= hi)
+        x = jnp.where(ok, step, 0.5 * (lo + hi))
+    return x
+
+
+def _newton(Pw, Qw, xa, dx, target, guess, iterations):
+    x = guess
+    for _ in range(iterations):
+        p, dp, _ = hermite(Pw, Qw, xa, dx, x)
+        fp = 1.0 + dp
+        x = x - (x + p - target) / jnp.where(fp > 1e-3, fp, 1e-3)
+    return x
+
+
+def _implicit(Pw, Qw, xa, dx, x_hat, target):
+    """x̂ with the gradient of the root of ξ + P(ξ) = target: dξ = -(∂P - ∂target)/φ'."""
+    x_hat = lax.stop_gradient(x_hat)
+    p, dp, _ = hermite(Pw, Qw, xa, dx, x_hat)
+    return x_hat - (x_hat + p - target) / (1.0 + dp)
+
+
+def _fold(Pw, Qw, xa, dx, tip, idx):
+    """The fold of the tip's rising branch: first φ' = 0 ahead of the tip (no gradient).
+
+    Returns whether there is one in the window, its position (the window's end
+    if none) and the node just past it.
+    """
+    n = Pw.shape[0]
+    i_tip = jnp.floor((tip - xa) / dx)
+    mask = (idx > i_tip) & (1.0 + Qw <= 0.0)
+    found = jnp.any(mask)
+    f = jnp.clip(jnp.argmax(mask), 1, n - 1)
+    q0 = 1.0 + Qw[f - 1]
+    q1 = 1.0 + Qw[f]
+    left = xa + (f - 1) * dx
+    x = left + dx * jnp.where(q0 > 0, q0 / (q0 - q1), 0.0)
+    x = _polish_fold(Pw, Qw, xa, dx, x, jnp.maximum(left, tip), left + dx)
+    end = xa + (n - 1) * dx
+    return found, lax.stop_gradient(jnp.where(found, x, end))
+
+
+def _polish_fold(Pw, Qw, xa, dx, x, lo, hi):
+    """Newton on φ' = 0 within [lo, hi]; φ* is stationary there, so two steps suffice."""
+    x = jnp.clip(x, lo, hi)
+    for _ in range(2):
+        _, dp, d2p = hermite(Pw, Qw, xa, dx, x)
+        x = jnp.clip(x - (1.0 + dp) / jnp.where(d2p < 0, d2p, -1.0), lo, hi)
+    return x
+
+
+def _landing(Pw, Qw, xa, dx, xn, target, after, idx, iterations):
+    """Where φ next rises through ``target`` beyond ``after``; ξ = target if past the window."""
+    phi = xn + Pw
+    phi_prev = jnp.concatenate([phi[:1], phi[:-1]])
+    cross = (xn > after) & (phi >= target) & (phi_prev < target)
+    found = jnp.any(cross)
+    j = jnp.clip(jnp.argmax(cross), 1, Pw.shape[0] - 1)
+    lo, hi = xn[j - 1], xn[j]
+    f0, f1 = phi[j - 1] - target, phi[j] - target
+    guess = lo + (hi - lo) * f0 / jnp.where(f0 - f1 != 0, f0 - f1, -1.0)
+    x_hat = _newton_bracketed(
+        lax.stop_gradient(Pw), lax.stop_gradient(Qw), lax.stop_gradient(xa), lax.stop_gradient(dx),
+        lax.stop_gradient(target), lo, hi, guess, iterations,
+    )
+    x_hat = lax.stop_gradient(x_hat)
+    inside = _implicit(Pw, Qw, xa, dx, x_hat, target)
+    return jnp.where(found, inside, target)
+
+
+def _mean_offset(Pw, Qw, xa, dx, x_start, x_end, s_start, s_end):
+    """Mean tip position over [s_start, s_end] minus x_start, by Simpson in ξ.
+
+    ∫ξ ds over the ride equals x_end s_end - x_start s_start - ∫φ dξ, i.e. the
+    offset is ∫_{x_start}^{x_end} (s_end - φ(ξ)) dξ / (s_end - s_start).
+    Simpson is exact for cubic φ, which keeps the stationarity exact to O(Δξ⁴).
+    """
+    span = s_end - s_start
+    width = x_end - x_start
+    mid = x_start + 0.5 * width
+    gap = [s_end - (x + hermite(Pw, Qw, xa, dx, x)[0]) for x in (x_start, mid, x_end)]
+    total = width / 6.0 * (gap[0] + 4.0 * gap[1] + gap[2])
+    positive = span > 0
+    return jnp.where(positive, total / jnp.where(positive, span, 1.0), 0.0)
+
+
+def _taper(xi, L):
+    """sin² taper over the steady part [0.2 L, 0.8 L] (zero outside)."""
+    u = (xi - 0.2 * L) / (0.6 * L)
+    inside = (u > 0) & (u < 1)
+    return jnp.where(inside, jnp.sin(jnp.pi * jnp.clip(u, 0.0, 1.0)) ** 2, 0.0)
+
+
+def solve_line(scene: Scene, solver, layout: Layout) -> LineResult:
+    """Run one line. ``layout`` is static; every number in ``scene`` may be traced."""
+    dtype = jnp.result_type(float)
+    Gamma = jnp.asarray(scene.Gamma, dtype)
+    alpha = jnp.asarray(scene.alpha, dtype)
+    L = jnp.asarray(scene.length_over_sigma, dtype)
+    n_steps, G, n_behind, Wn = layout
+    ds = L / n_steps
+    x0 = -jnp.asarray(GRID_MARGIN, dtype)
+    dx = (L + 2 * GRID_MARGIN) / (G - 1)
+    idx = jnp.arange(Wn)
+    iters = solver.newton_iterations
+    record = scene.outputs.per_step
+    event = solver.event_consistent
+
+    def window_at(position):
+        a = jnp.clip(jnp.floor((position - x0) / dx).astype(jnp.int32) - n_behind, 0, G - Wn)
+        return a, x0 + a * dx
+
+    def step(carry: Carry, n):
+        sg = lax.stop_gradient
+        s0 = n.astype(dtype) * ds
+        s1 = s0 + ds
+        guess = sg(carry.tip_guess)
+        a, xa = window_at(guess)
+        xn = xa + idx * dx
+        Pw_hat = lax.dynamic_slice(carry.dW, (a,), (Wn,))
+        Qw_hat = lax.dynamic_slice(carry.d2W, (a,), (Wn,))
+        Pw, Qw = Gamma * Pw_hat, Gamma * Qw_hat
+
+        # 1. the fold of the branch the tip rides (where φ' first turns negative ahead)
+        _, x_fold_now = _fold(sg(Pw), sg(Qw), sg(xa), sg(dx), guess, idx)
+
+        # 2. the tip's equilibrium at s0 on that branch; if the branch has already
+        #    vanished the bracket pins the tip at the fold and step 3 slips at once
+        tip_hat = _newton_bracketed(sg(Pw), sg(Qw), sg(xa), sg(dx), sg(s0), guess - 2 * sg(dx), x_fold_now, guess, iters)
+        tip = _implicit(Pw, Qw, xa, dx, tip_hat, s0)
+        # The step's prediction deposits at the tip without its gradient: near a
+        # fold dξ/dp ~ 1/√(φ* - s), and only the mean-position deposit below is
+        # built to carry that singularity without leaking it (stationarity).
+        S1, S2 = kernel_d1_d2(xn - (tip if not event else tip_hat), alpha)
+
+        # 3. does the branch vanish within the step? φ at the fold point is linear
+        #    in s at fixed ξ (and stationary in ξ there: envelope theorem)
+        Pe, Qe = Pw + Gamma * ds * S1, Qw + Gamma * ds * S2
+        found, x_fold = _fold(sg(Pe), sg(Qe), sg(xa), sg(dx), tip_hat, idx)
+        phi_start = x_fold + hermite(Pw, Qw, xa, dx, x_fold)[0]
+        phi_end = x_fold + hermite(Pe, Qe, xa, dx, x_fold)[0]
+        fold = found & (phi_end < s1)
+        if event:
+            ahead = jnp.maximum(phi_start - s0, 0.0)
+            behind = jnp.maximum(s1 - phi_end, 0.0)
+            theta = jnp.where(fold, ahead / jnp.where(fold, ahead + behind, 1.0), 1.0)
+            theta = jnp.clip(theta, 0.0, 1.0)
+        else:
+            theta = jnp.ones((), dtype)
+        s_star = s0 + theta * ds  # the fold instant (s1 for the quasistatic tracker)
+        Pl, Ql = Pw + theta * Gamma * ds * S1, Qw + theta * Gamma * ds * S2
+        landing = _landing(Pl, Ql, xa, dx, xn, s_star, x_fold, idx, iters)
+
+        # the end-of-step root on this branch (the next step's starting guess)
+        slope = 1.0 + hermite(Pl, Ql, xa, dx, tip_hat)[1]
+        predicted = tip_hat + ds / jnp.maximum(sg(slope), 1e-6)
+        stay_hat = _newton_bracketed(sg(Pl), sg(Ql), sg(xa), sg(dx), sg(s1), tip_hat, x_fold, predicted, iters)
+        next_guess = jnp.where(fold, sg(landing), stay_hat)
+
+        # 4. deposits: θΔs on the branch the tip rode, the rest at the landing point
+        if event:
+            # Deposit at the tip's mean position over its ride, not its start: near a
+            # fold ξ(s) ~ √(φ* - s) has an unbounded derivative, and a left-point
+            # rule would carry it into the gradient. The mean ∫(s_end - φ)dξ/Δs is
+            # stationary in both end positions (φ = s there), so it does not.
+            stay = _implicit(Pl, Ql, xa, dx, stay_hat, s1)
+            x_end = jnp.where(fold, x_fold, stay)
+            x_dep = tip + _mean_offset(Pl, Ql, xa, dx, tip, x_end, s0, s_star)
+            S1, S2 = kernel_d1_d2(xn - x_dep, alpha)
+        dW = lax.dynamic_update_slice(carry.dW, Pw_hat + theta * ds * S1, (a,))
+        d2W = lax.dynamic_update_slice(carry.d2W, Qw_hat + theta * ds * S2, (a,))
+        if event:
+            # the rest of the step on the landing branch, at its mean position there
+            rest = jnp.where(fold, (1.0 - theta) * ds, 0.0)
+            slope_l = 1.0 + hermite(Pl, Ql, xa, dx, landing)[1]
+            inside = (landing > xa) & (landing < xa + (Wn - 1) * dx)
+            slope_l = jnp.where(inside, slope_l, 1.0)  # beyond the window the surface is flat
+            land_dep = landing + 0.5 * rest / jnp.maximum(slope_l, 0.1)
+            b, xb = window_at(sg(land_dep))
+            S1b, S2b = kernel_d1_d2(xb + idx * dx - land_dep, alpha)
+            dW = lax.dynamic_update_slice(dW, lax.dynamic_slice(dW, (b,), (Wn,)) + rest * S1b, (b,))
+            d2W = lax.dynamic_update_slice(d2W, lax.dynamic_slice(d2W, (b,), (Wn,)) + rest * S2b, (b,))
+
+        # slip statistics for the observables (kept in the carry: O(1) memory)
+        steady = fold & (landing >= 0.2 * L) & (landing <= 0.8 * L)
+        w = jnp.where(fold, _taper(landing, L), 0.0)
+        new = Carry(
+            dW=dW,
+            d2W=d2W,
+            tip_guess=next_guess,
+            n_slips=carry.n_slips + fold.astype(jnp.int32),
+            last_landing=jnp.where(fold, landing, carry.last_landing),
+            steady_first=jnp.where(steady & (carry.steady_count == 0), landing, carry.steady_first),
+            steady_last=jnp.where(steady, landing, carry.steady_last),
+            steady_count=carry.steady_count + steady.astype(jnp.int32),
+            taper_sum=carry.taper_sum + w,
+            taper_spacing_sum=carry.taper_spacing_sum + w * (landing - carry.last_landing),
+        )
+        out = (tip, s0) if record else None
+        return new, out
+
+    zero = jnp.zeros((), dtype)
+    init = Carry(
+        dW=jnp.zeros(G, dtype),
+        d2W=jnp.zeros(G, dtype),
+        tip_guess=zero,
+        n_slips=jnp.zeros((), jnp.int32),
+        last_landing=zero,
+        steady_first=zero,
+        steady_last=zero,
+        steady_count=jnp.zeros((), jnp.int32),
+        taper_sum=zero,
+        taper_spacing_sum=zero,
+    )
+
+    @jax.checkpoint
+    def chunk(carry, steps):
+        return lax.scan(step, carry, steps)
+
+    steps = jnp.arange(n_steps).reshape(-1, CHUNK)
+    final, per_step = lax.scan(chunk, init, steps)
+
+    xi = x0 + jnp.arange(G) * dx
+    # Ŵ from Ŵ' and Ŵ'' by the Hermite rule (exact for cubics); Ŵ = 0 at the untouched left end
+    increments = 0.5 * dx * (final.dW[:-1] + final.dW[1:]) + dx * dx / 12.0 * (final.d2W[:-1] - final.d2W[1:])
+    W_hat = jnp.concatenate([jnp.zeros(1, dtype), jnp.cumsum(increments)])
+    tip = support = None
+    if record:
+        tip, support = (p.reshape(-1) for p in per_step[:2])
+    return LineResult(xi=xi, W_hat=W_hat, carry=final, tip=tip, support=support)

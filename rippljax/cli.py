@@ -1,0 +1,222 @@
+"""Command line: ``rippljax simulate`` (also ``python -m rippljax``).
+
+Bad input exits with code 2 and one line on stderr naming the parameter.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import statistics
+import sys
+import time
+
+#: Coarsest resolutions accepted, in units of σ: beyond them the kernel (width σ)
+#: is not resolved and λ, A are off by more than a few per cent.
+MAX_GRID_STEP = 0.2
+MAX_SUPPORT_STEP = 0.1
+#: Largest grid accepted (nodes): a line of 2e6 nodes is 16 MB per field.
+MAX_NODES = 2_000_000
+
+
+class InputError(Exception):
+    """A user input that cannot be simulated; the message names the parameter."""
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message):  # one line, exit code 2, no usage dump
+        sys.stderr.write(f"rippljax: error: {message}\n")
+        sys.exit(2)
+
+
+def _finite_float(name):
+    def parse(text):
+        try:
+            value = float(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{name}: expected a number, got {text!r}") from None
+        return value
+
+    return parse
+
+
+def _add_scene_flags(p):
+    p.add_argument("--N", type=_finite_float("--N"), default=100.0, help="indentation rate N (nm/s) [100]")
+    p.add_argument("--N0", type=_finite_float("--N0"), default=0.6e-12, help="potential growth rate N0 (J/s) [0.6e-12]")
+    p.add_argument("--k", type=_finite_float("--k"), default=2.0, help="lateral stiffness k (N/m) [2]")
+    p.add_argument("--v", type=_finite_float("--v"), default=10.0, help="scan velocity v (µm/s) [10]")
+    p.add_argument("--sigma", type=_finite_float("--sigma"), default=50.0, help="tip half-width σ (nm) [50]")
+    p.add_argument("--length", type=_finite_float("--length"), default=10.0, help="line length (µm) [10]")
+    law = p.add_mutually_exclusive_group()
+    law.add_argument("--pileup", choices=["1d", "3d"], default="1d", help="pile-up law: 1d (α = 1/2) or 3d (eq. 4)")
+    law.add_argument("--alpha", type=_finite_float("--alpha"), default=None, help="pile-up factor α (dimensionless)")
+    p.add_argument("--solver", choices=["smooth", "quasistatic"], default="smooth", help="tip tracker [smooth]")
+    p.add_argument("--grid-step", type=_finite_float("--grid-step"), default=None, help="grid spacing (nm) [σ/25]")
+    p.add_argument("--support-step", type=_finite_float("--support-step"), default=None,
+                   help="support step per time step (nm) [σ/50 smooth, σ/200 quasistatic]")
+    p.add_argument("--x64", action="store_true", help="compute in float64")
+
+
+def build_parser():
+    parser = _Parser(prog="rippljax", description="Differentiable simulator of AFM-tip nano-ripples (Gnecco et al. 2015).")
+    sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
+    sim = sub.add_parser("simulate", help="simulate one scan line (defaults: the paper's figure 3(a))")
+    _add_scene_flags(sim)
+    sim.add_argument("--json", action="store_true", help="print the observables as one JSON object")
+    sim.add_argument("--plot", metavar="FILE.png", help="write a figure 3-style plot")
+    sim.add_argument("--csv", metavar="FILE", help="write the profile x_nm,height_nm")
+    sim.add_argument("--repeat", type=int, default=0, metavar="R", help="run R more times and report timings")
+    sim.add_argument("--force", action="store_true", help="overwrite existing --plot/--csv files")
+    return parser
+
+
+def _check_output_path(flag, path, force):
+    if path is None:
+        return
+    if os.path.isdir(path):
+        raise InputError(f"{flag}: {path!r} is a directory")
+    if os.path.exists(path) and not force:
+        raise InputError(f"{flag}: {path!r} exists; pass --force to overwrite it")
+    parent = os.path.dirname(os.path.abspath(path))
+    if not os.path.isdir(parent):
+        raise InputError(f"{flag}: directory {parent!r} does not exist")
+
+
+def _scene_and_solver(args, *, record=False):
+    import rippljax as rj
+
+    values = {"--N": args.N, "--N0": args.N0, "--k": args.k, "--v": args.v, "--sigma": args.sigma,
+              "--length": args.length}
+    if args.alpha is not None:
+        values["--alpha"] = args.alpha
+    for flag, value in values.items():
+        if not math.isfinite(value):
+            raise InputError(f"{flag}: must be a finite number, got {value}")
+    for flag in ("--k", "--v", "--sigma", "--length"):
+        if values[flag] <= 0:
+            raise InputError(f"{flag}: must be positive, got {values[flag]}")
+    for flag in ("--N", "--N0"):
+        if values[flag] < 0:
+            raise InputError(f"{flag}: must not be negative, got {values[flag]}")
+    if args.alpha is not None and args.alpha < 0:
+        raise InputError(f"--alpha: must not be negative, got {args.alpha}")
+
+    sigma = args.sigma
+    cls = rj.SOLVERS[args.solver]
+    default = cls()
+    grid_nm = default.grid_step * sigma if args.grid_step is None else args.grid_step
+    step_nm = default.support_step * sigma if args.support_step is None else args.support_step
+    for flag, value, limit in (("--grid-step", grid_nm, MAX_GRID_STEP), ("--support-step", step_nm, MAX_SUPPORT_STEP)):
+        if not math.isfinite(value) or value <= 0:
+            raise InputError(f"{flag}: must be a positive number of nm, got {value}")
+        if value > limit * sigma:
+            raise InputError(
+                f"{flag}: {value:g} nm is too coarse for sigma = {sigma:g} nm (at most {limit:g}·σ = {limit * sigma:g} nm)"
+            )
+    solver = cls(support_step=step_nm / sigma, grid_step=grid_nm / sigma)
+    scene = rj.make_scene(
+        sigma_nm=sigma, N_nm_s=args.N, N0_J_s=args.N0, k_N_m=args.k, v_um_s=args.v, length_um=args.length,
+        pileup=args.pileup if args.alpha is None else "custom", alpha=args.alpha,
+        trajectory=record, lateral_force=record,
+    )
+    layout = rj.layout_for(scene.length_over_sigma, solver)
+    if layout.n_nodes > MAX_NODES:
+        raise InputError(
+            f"--length: a {args.length:g} µm line at grid step {grid_nm:g} nm needs {layout.n_nodes} grid nodes "
+            f"(limit {MAX_NODES}); use a shorter line or a coarser --grid-step"
+        )
+    return scene, solver, layout, grid_nm, step_nm
+
+
+def _number(x):
+    x = float(x)
+    return x if math.isfinite(x) else None
+
+
+def _simulate_command(args):
+    if args.repeat < 0:
+        raise InputError(f"--repeat: must be >= 0, got {args.repeat}")
+    _check_output_path("--plot", args.plot, args.force)
+    _check_output_path("--csv", args.csv, args.force)
+    if args.x64:
+        import jax
+
+        jax.config.update("jax_enable_x64", True)
+    import jax
+
+    import rippljax as rj
+
+    scene, solver, layout, grid_nm, step_nm = _scene_and_solver(args, record=args.plot is not None)
+
+    def run():
+        sim = rj.simulate(scene, solver, layout=layout)
+        obs = rj.observables(sim)
+        jax.block_until_ready(obs)
+        return sim, obs
+
+    t0 = time.perf_counter()
+    sim, obs = run()
+    first = time.perf_counter() - t0
+    warm = []
+    for _ in range(args.repeat):
+        t0 = time.perf_counter()
+        run()
+        warm.append(time.perf_counter() - t0)
+
+    rippled = bool(obs.rippled)
+    result = {
+        "wavelength_nm": _number(obs.wavelength_nm) if rippled else None,
+        "amplitude_nm": _number(obs.amplitude_nm),
+        "max_height_nm": _number(obs.max_height_nm),
+        "rippled": rippled,
+        "n_slips": int(obs.n_slips),
+        "Gamma": _number(obs.Gamma),
+        "smooth_wavelength_nm": _number(obs.smooth_wavelength_nm) if rippled else None,
+        "smooth_amplitude_nm": _number(obs.smooth_amplitude_nm),
+        "inputs": {
+            "N_nm_s": args.N, "N0_J_s": args.N0, "k_N_m": args.k, "v_um_s": args.v, "sigma_nm": args.sigma,
+            "length_um": args.length, "pileup": scene.pileup, "alpha": float(scene.alpha), "solver": args.solver,
+            "grid_step_nm": grid_nm, "support_step_nm": step_nm, "x64": bool(args.x64),
+        },
+    }
+    if args.repeat:
+        result["timing"] = {"first_s": first, "warm_median_s": statistics.median(warm), "repeats": args.repeat}
+    if args.csv:
+        import numpy as np
+
+        data = np.column_stack([np.asarray(sim.x_nm, float), np.asarray(sim.height_nm, float)])
+        np.savetxt(args.csv, data, delimiter=",", header="x_nm,height_nm", comments="", fmt="%.9g")
+    if args.plot:
+        from ._plotting import plot_line
+
+        plot_line(sim, obs, args.plot)
+    if args.json:
+        print(json.dumps(result))
+    else:
+        lam = f"{result['wavelength_nm']:.2f} nm" if rippled else "none (no ripples)"
+        print(f"Gamma = {result['Gamma']:.4f}  wavelength = {lam}  amplitude = {result['amplitude_nm']:.4f} nm  "
+              f"max height = {result['max_height_nm']:.4f} nm  slips = {result['n_slips']}")
+        if args.repeat:
+            print(f"first run {first:.3f} s (with compile), warm median {result['timing']['warm_median_s'] * 1e3:.1f} ms")
+    return 0
+
+
+def main(argv=None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        if args.command == "simulate":
+            return _simulate_command(args)
+    except InputError as error:
+        sys.stderr.write(f"rippljax: error: {error}\n")
+        return 2
+    except ValueError as error:  # from the library's own validation
+        sys.stderr.write(f"rippljax: error: {error}\n")
+        return 2
+    return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())
