@@ -46,6 +46,8 @@ WINDOW_AHEAD = KERNEL_REACH + 1.5
 #: Steps per checkpointed chunk: backprop stores the fields once per chunk and
 #: recomputes the chunk, so gradient memory grows with line/chunk, not line×steps.
 CHUNK = 64
+#: Shortest jump (σ) counted as a slip.
+MIN_SLIP = 1.0
 
 
 class SmoothTracker(eqx.Module):
@@ -153,10 +155,17 @@ def _newton(Pw, Qw, xa, dx, target, guess, iterations):
 
 
 def _implicit(Pw, Qw, xa, dx, x_hat, target):
-    """x̂ with the gradient of the root of ξ + P(ξ) = target: dξ = -(∂P - ∂target)/φ'."""
+    """x̂ (a root of ξ + P(ξ) = target found without gradients) with the implicit gradient.
+
+    The value stays x̂ exactly; the tangent is -(∂P - ∂target)/φ', the
+    implicit-function derivative of the root. (A plain Newton step here would
+    also move the value, and by a lot where φ' is near zero.)
+    """
     x_hat = lax.stop_gradient(x_hat)
     p, dp, _ = hermite(Pw, Qw, xa, dx, x_hat)
-    return x_hat - (x_hat + p - target) / (1.0 + dp)
+    residual = x_hat + p - target
+    slope = lax.stop_gradient(1.0 + dp)
+    return x_hat - (residual - lax.stop_gradient(residual)) / slope
 
 
 def _fold(Pw, Qw, xa, dx, tip, idx):
@@ -321,14 +330,18 @@ def solve_line(scene: Scene, solver, layout: Layout) -> LineResult:
             d2W = lax.dynamic_update_slice(d2W, lax.dynamic_slice(d2W, (b,), (Wn,)) + rest * S2b, (b,))
 
         # slip statistics for the observables (kept in the carry: O(1) memory)
-        steady = fold & (landing >= 0.2 * L) & (landing <= 0.8 * L)
-        w = jnp.where(fold, _taper(landing, L), 0.0)
+        # A slip carries the tip over the pile-up ahead (λ_c ≈ 4.4σ); a "fold" whose
+        # landing is within MIN_SLIP of the fold is a near-tangency resolved by
+        # rounding (float32 at large s), not a slip, so it is not counted.
+        slip = fold & (landing - x_fold > MIN_SLIP)
+        steady = slip & (landing >= 0.2 * L) & (landing <= 0.8 * L)
+        w = jnp.where(slip, _taper(landing, L), 0.0)
         new = Carry(
             dW=dW,
             d2W=d2W,
             tip_guess=next_guess,
-            n_slips=carry.n_slips + fold.astype(jnp.int32),
-            last_landing=jnp.where(fold, landing, carry.last_landing),
+            n_slips=carry.n_slips + slip.astype(jnp.int32),
+            last_landing=jnp.where(slip, landing, carry.last_landing),
             steady_first=jnp.where(steady & (carry.steady_count == 0), landing, carry.steady_first),
             steady_last=jnp.where(steady, landing, carry.steady_last),
             steady_count=carry.steady_count + steady.astype(jnp.int32),

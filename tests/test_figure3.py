@@ -1,0 +1,79 @@
+"""Fidelity: the paper's figure 3, the two trackers against each other and an independent NumPy reference."""
+
+import numpy as np
+import pytest
+
+import rippljax as rj
+import reference_numpy as ref
+
+
+def run(scene, solver=None):
+    solver = solver or rj.SmoothTracker()
+    return rj.observables(rj.simulate(scene, solver))
+
+
+def test_figure_3a():
+    obs = run(rj.figure_3("a"))
+    assert bool(obs.rippled)
+    assert float(obs.wavelength_nm) == pytest.approx(231.0, rel=0.02)
+    assert float(obs.amplitude_nm) == pytest.approx(1.3, rel=0.05)
+
+
+def test_figure_3b_has_no_slips():
+    obs = run(rj.figure_3("b"))
+    assert int(obs.n_slips) == 0
+    assert not bool(obs.rippled)
+    assert np.isnan(float(obs.wavelength_nm))
+
+
+def test_figure_3c_bumps():
+    obs = run(rj.figure_3("c"))
+    assert bool(obs.rippled)
+    assert float(obs.wavelength_nm) > 1000.0
+    # well-separated bumps: the profile's maximum no longer equals half its corrugation
+    assert float(obs.amplitude_nm) > 1.3 * float(obs.max_height_nm)
+
+
+@pytest.mark.parametrize("N0", [0.6e-12, 0.8e-12, 1.1e-12])
+def test_smooth_against_quasistatic(N0):
+    scene = rj.make_scene(N0_J_s=N0)
+    smooth = run(scene, rj.SmoothTracker())
+    exact = run(scene, rj.QuasistaticTracker())
+    assert float(smooth.wavelength_nm) == pytest.approx(float(exact.wavelength_nm), rel=0.01)
+    assert float(smooth.amplitude_nm) == pytest.approx(float(exact.amplitude_nm), rel=0.03)
+
+
+@pytest.mark.parametrize("Gamma", [0.6, 0.9, 1.5])
+def test_against_numpy_reference(Gamma):
+    sigma, v, N = 50.0, 10.0, 100.0
+    scene = rj.make_scene(N0_J_s=Gamma * 1e-12)  # k σ v = 1e-12 J/s at the figure-3 values
+    assert float(scene.Gamma) == pytest.approx(Gamma, rel=1e-6)
+    expected = ref.observables(ref.simulate_reference(Gamma, length_over_sigma=200.0, dx=1 / 25, ds=1 / 50), N, sigma, v)
+    for solver in (rj.SmoothTracker(), rj.QuasistaticTracker()):
+        got = run(scene, solver)
+        assert bool(got.rippled) == expected["rippled"]
+        assert float(got.wavelength_nm) == pytest.approx(expected["wavelength_nm"], rel=0.005)
+        assert float(got.amplitude_nm) == pytest.approx(expected["amplitude_nm"], rel=0.01)
+        assert float(got.max_height_nm) == pytest.approx(expected["max_height_nm"], rel=0.02)
+
+
+def test_sliding_lag_and_flat_surface():
+    # below onset the tip slides at the steady lag Γ(1 - 2α e⁻²) and leaves a flat surface (α = 1/2)
+    scene = rj.figure_3("b", trajectory=True)
+    sim = rj.simulate(scene)
+    lag = (np.asarray(sim.support_nm) - np.asarray(sim.tip_nm)) / 50.0
+    middle = lag[len(lag) // 2]
+    assert middle == pytest.approx(0.06 * (1 - np.exp(-2.0)), rel=2e-3)
+    obs = rj.observables(sim)
+    assert float(obs.amplitude_nm) < 1e-4
+
+
+def test_3d_pileup_leaves_uniform_offset():
+    # with α ≠ 1/2 a sliding tip removes volume: h = (Nσ/v)·√(2π)(2α - 1) between the end pits
+    scene = rj.make_scene(N0_J_s=0.06e-12, N_nm_s=10.0, pileup="3d")
+    sim = rj.simulate(scene)
+    x = np.asarray(sim.x_nm)
+    h = np.asarray(sim.height_nm)
+    middle = h[np.argmin(np.abs(x - 5000.0))]
+    expected = 10.0 * 50.0 / 1e4 * np.sqrt(2 * np.pi) * (2 * rj.alpha_3d() - 1)
+    assert middle == pytest.approx(expected, rel=5e-3)

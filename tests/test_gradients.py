@@ -1,0 +1,58 @@
+"""Gradients of the smooth observables: finite, exact where the physics is exact, and against finite differences."""
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+import rippljax as rj
+
+PARAMS = ("N_nm_s", "N0_J_s", "k_N_m", "v_um_s", "sigma_nm")
+
+
+def smooth_observables(log_params, solver, layout):
+    p = {name: jnp.exp(value) for name, value in zip(PARAMS, log_params)}
+    obs = rj.observables(rj.simulate(rj.make_scene(**p), solver, layout=layout))
+    return jnp.stack([obs.smooth_wavelength_nm, obs.smooth_amplitude_nm])
+
+
+@pytest.fixture(scope="module")
+def jacobian_at_3a():
+    solver = rj.SmoothTracker()
+    layout = rj.layout_for(200.0, solver)
+    x = jnp.log(jnp.array([100.0, 0.6e-12, 2.0, 10.0, 50.0]))
+    f = lambda x: smooth_observables(x, solver, layout)
+    return f(x), jax.jacfwd(f)(x), jax.jacrev(f)(x)
+
+
+def test_gradients_finite_and_modes_agree(jacobian_at_3a):
+    _, fwd, rev = jacobian_at_3a
+    assert np.all(np.isfinite(fwd)) and np.all(np.isfinite(rev))
+    np.testing.assert_allclose(fwd, rev, rtol=1e-3, atol=1e-4)
+
+
+def test_gradients_respect_exact_symmetries(jacobian_at_3a):
+    value, J, _ = (np.asarray(a) for a in jacobian_at_3a)
+    dN, dN0, dk, dv, _ = J.T
+    # only Γ = N0/(kσv) sets the tip's motion: (N0, k) → c(N0, k) changes nothing
+    np.testing.assert_allclose(dN0 + dk, 0.0, atol=1e-3 * np.abs(value).max())
+    # (N, N0, v) → c(N, N0, v) changes nothing
+    np.testing.assert_allclose(dN + dN0 + dv, 0.0, atol=2e-3 * np.abs(value).max())
+    # N sets only the height scale: d ln A / d ln N = 1, d λ / d ln N = 0
+    assert float(dN[1]) == pytest.approx(float(value[1]), rel=1e-4)
+    assert abs(dN[0]) < 1e-4 * value[0]
+
+
+@pytest.mark.xfail(
+    reason="issue 2 open: AD of the event tracker along Γ differs from converged FD by 6-40 % (see README)",
+    strict=False,
+)
+def test_gamma_gradient_matches_finite_differences():
+    solver = rj.SmoothTracker()
+    layout = rj.layout_for(200.0, solver)
+    x = jnp.log(jnp.array([100.0, 0.6e-12, 2.0, 10.0, 50.0]))
+    f = lambda x: smooth_observables(x, solver, layout)
+    e = jnp.zeros(5).at[1].set(1.0)
+    fd = [(f(x + h * e) - f(x - h * e)) / (2 * h) for h in (1e-2, 5e-3, 2.5e-3)]
+    np.testing.assert_allclose(fd[1], fd[2], rtol=0.02)  # FD step in its converged range
+    np.testing.assert_allclose(jax.jacfwd(f)(x)[:, 1], fd[1], rtol=0.05)

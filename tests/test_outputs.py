@@ -1,0 +1,43 @@
+"""Outputs that are off cost nothing: no per-step arrays unless the scene asks for them."""
+
+import jax
+import numpy as np
+
+import rippljax as rj
+
+
+def _per_step_leaves(scene, solver):
+    layout = rj.layout_for(scene.length_over_sigma, solver)
+    shapes = jax.eval_shape(lambda sc: rj.simulate(sc, solver, layout=layout), scene)
+    return [leaf for leaf in jax.tree_util.tree_leaves(shapes) if leaf.shape == (layout.n_steps,)], layout
+
+
+def test_no_trajectory_means_no_per_step_arrays():
+    solver = rj.SmoothTracker()
+    off, layout = _per_step_leaves(rj.figure_3("a"), solver)
+    on, _ = _per_step_leaves(rj.figure_3("a", trajectory=True, lateral_force=True), solver)
+    assert off == []
+    assert len(on) == 4  # tip, support, time, lateral force
+
+
+def test_compiled_memory_without_trajectory_has_no_per_step_buffers():
+    solver = rj.SmoothTracker()
+    sizes = {}
+    for record in (False, True):
+        scene = rj.figure_3("a", trajectory=record, lateral_force=record)
+        layout = rj.layout_for(scene.length_over_sigma, solver)
+        compiled = jax.jit(lambda sc: rj.simulate(sc, solver, layout=layout)).lower(scene).compile()
+        sizes[record] = compiled.memory_analysis().output_size_in_bytes
+    itemsize = np.dtype(jax.numpy.result_type(float)).itemsize
+    assert sizes[True] - sizes[False] >= 4 * layout.n_steps * itemsize
+    assert sizes[False] < 4 * layout.n_nodes * itemsize  # x and h, a few scalars
+
+
+def test_trajectory_and_force_are_consistent():
+    scene = rj.figure_3("a", trajectory=True, lateral_force=True)
+    sim = rj.simulate(scene)
+    force = 2.0 * 50.0 * (np.asarray(sim.support_nm) - np.asarray(sim.tip_nm)) / 50.0  # k σ (s - ξ), nN
+    np.testing.assert_allclose(np.asarray(sim.lateral_force_nN), force, rtol=1e-4, atol=1e-3)
+    # stick-slip: the force rises during sticks and drops at each slip
+    drops = np.sum(np.diff(np.asarray(sim.lateral_force_nN)) < -20.0)
+    assert drops == int(rj.observables(sim).n_slips)
