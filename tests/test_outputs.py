@@ -37,7 +37,7 @@ def test_trajectory_and_force_are_consistent():
     scene = rj.figure_3("a", trajectory=True, lateral_force=True)
     sim = rj.simulate(scene)
     force = 2.0 * 50.0 * (np.asarray(sim.support_nm) - np.asarray(sim.tip_nm)) / 50.0  # k σ (s - ξ), nN
-    np.testing.assert_allclose(np.asarray(sim.lateral_force_nN), force, rtol=1e-4, atol=1e-3)
+    np.testing.assert_allclose(np.asarray(sim.lateral_force_nN), force, rtol=1e-4, atol=2e-2)  # float32 positions near 10 µm
     # stick-slip: the force rises during sticks and drops at each slip
     drops = np.sum(np.diff(np.asarray(sim.lateral_force_nN)) < -20.0)
     assert drops == int(rj.observables(sim).n_slips)
