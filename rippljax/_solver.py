@@ -331,9 +331,9 @@ def solve_line(scene: Scene, solver, layout: Layout) -> LineResult:
 
         # slip statistics for the observables (kept in the carry: O(1) memory)
         # A slip carries the tip over the pile-up ahead (λ_c ≈ 4.4σ); a "fold" whose
-        # landing is within MIN_SLIP of the fold is a near-tangency resolved by
+        # landing is within MIN_SLIP of the tip is a near-tangency resolved by
         # rounding (float32 at large s), not a slip, so it is not counted.
-        slip = fold & (landing - x_fold > MIN_SLIP)
+        slip = fold & (landing - tip_hat > MIN_SLIP)
         steady = slip & (landing >= 0.2 * L) & (landing <= 0.8 * L)
         w = jnp.where(slip, _taper(landing, L), 0.0)
         new = Carry(
