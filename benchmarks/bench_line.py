@@ -245,7 +245,8 @@ def bench_vmap(n_lines, repeats, length_over_sigma):
 # NumPy reference
 # ---------------------------------------------------------------------------
 def bench_reference(scene, dx, ds, repeats):
-    sys.path.insert(0, str(ROOT / "tests"))
+    if str(ROOT / "tests") not in sys.path:
+        sys.path.insert(0, str(ROOT / "tests"))
     from reference_numpy import observables, simulate_reference
 
     Gamma = float(scene.Gamma)
@@ -297,10 +298,12 @@ def _child(mode):
     except OSError:
         hwm_reset = False
     before = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+    hwm_before = _proc_status_kib("VmHWM")
     t = time.perf_counter()
     compiled = jax.jit(f).lower(x).compile()
     t_compile = time.perf_counter() - t
     after_compile = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+    hwm_after_compile = _proc_status_kib("VmHWM")
     # split off the run: reset the mark again and measure the run's own peak
     rss_before_run = _current_rss_kib()
     if hwm_reset:
@@ -310,6 +313,7 @@ def _child(mode):
     out = jax.block_until_ready(compiled(x))
     t_first = time.perf_counter() - t
     after_run = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+    hwm_after_run = _proc_status_kib("VmHWM")
     after = max(after_compile, after_run)  # the peak over compile + first run
     _, times = _timed(lambda: jax.block_until_ready(compiled(x)), 3)
     record = {
@@ -322,6 +326,12 @@ def _child(mode):
         "rss_before_run_kib": rss_before_run,
         "run_only_maxrss_increase_mib": (after_run - run_before) / 1024.0 if hwm_reset else None,
         "high_water_mark_reset": hwm_reset,
+        # cross-check from /proc/self/status (this process's own mm only)
+        "vmhwm_increase_mib": (max(hwm_after_compile, hwm_after_run) - hwm_before) / 1024.0
+        if None not in (hwm_before, hwm_after_compile, hwm_after_run) else None,
+        # ru_maxrss also holds the parent's peak at spawn time (Linux copies it
+        # through fork/exec); the mark cannot be reset below it
+        "maxrss_floor_from_parent": bool(hwm_before is not None and before > hwm_before + 1024),
         "compile_s": t_compile,
         "first_run_s": t_first,
         "warm_median_s": statistics.median(times),
@@ -350,14 +360,18 @@ def _child(mode):
     print("CHILD_JSON " + json.dumps(record), flush=True)
 
 
-def _current_rss_kib():
+def _proc_status_kib(field):
     try:
         for line in Path("/proc/self/status").read_text().splitlines():
-            if line.startswith("VmRSS:"):
+            if line.startswith(field + ":"):
                 return int(line.split()[1])
     except OSError:
         pass
     return None
+
+
+def _current_rss_kib():
+    return _proc_status_kib("VmRSS")
 
 
 def bench_memory(mode, timeout_s):
@@ -462,7 +476,7 @@ def report(res):
         temp_s = "n/a" if temp is None else f"{temp / 2**20:.2f} MiB"
         rows.append((label, "Δs 0.02, Δx 0.04",
                      f"peak RSS +{m['maxrss_increase_mib']:.1f} MiB (compile incl."
-                     f"{'' if m.get('high_water_mark_reset') else '; HWM not reset, lower bound'}), "
+                     f"{'' if m.get('high_water_mark_reset') and not m.get('maxrss_floor_from_parent') else '; lower bound'}), "
                      f"run alone +{_fmt(m.get('run_only_maxrss_increase_mib'), '.1f')} MiB; XLA temp {temp_s}; "
                      f"compile {_fmt_time(m['compile_s'])}, warm {_fmt_time(m['warm_median_s'])}",
                      "", _fmt(m.get("value_nm"), ".4f") + " (smooth A)", "", ""))
@@ -487,6 +501,12 @@ def main(argv=None):
         return
 
     t_start = time.perf_counter()
+    # The memory stages come first: a child's ru_maxrss starts at the parent's
+    # peak RSS at spawn time, so spawn them before this process imports JAX.
+    memory = {}
+    _stage(memory, "grad_memory", lambda: bench_memory("grad", 150))
+    _stage(memory, "forward_memory", lambda: bench_memory("forward", 100))
+
     import rippljax as rj
 
     scene = rj.figure_3("a")
@@ -520,8 +540,7 @@ def main(argv=None):
         return out
 
     _stage(res, "speedup", speedup)
-    _stage(res, "grad_memory", lambda: bench_memory("grad", 150))
-    _stage(res, "forward_memory", lambda: bench_memory("forward", 100))
+    res.update(memory)
     res["total_wall_s"] = time.perf_counter() - t_start
 
     table = report(res)
