@@ -276,10 +276,8 @@ def solve_line(scene: Scene, solver, layout: Layout) -> LineResult:
         #    vanished the bracket pins the tip at the fold and step 3 slips at once
         tip_hat = _newton_bracketed(sg(Pw), sg(Qw), sg(xa), sg(dx), sg(s0), guess - 2 * sg(dx), x_fold_now, guess, iters)
         tip = _implicit(Pw, Qw, xa, dx, tip_hat, s0)
-        # The step's prediction deposits at the tip without its gradient: near a
-        # fold dξ/dp ~ 1/√(φ* - s), and only the mean-position deposit below is
-        # built to carry that singularity without leaking it (stationarity).
-        S1, S2 = kernel_d1_d2(xn - (tip if not event else tip_hat), alpha)
+        # the step's prediction: the fields if the tip stayed here all step
+        S1, S2 = kernel_d1_d2(xn - tip, alpha)
 
         # 3. does the branch vanish within the step? φ at the fold point is linear
         #    in s at fixed ξ (and stationary in ξ there: envelope theorem)
