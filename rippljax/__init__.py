@@ -1,7 +1,8 @@
 """rippljax: a differentiable JAX simulator of AFM-tip-induced nano-ripples (Gnecco et al. 2015)."""
 
 from ._kernel import alpha_1d, alpha_3d, kernel, kernel_curvature_at_centre
-from ._observables import Observables, observables, steady_taper
+from ._observables import Observables, observables
+from ._taper import steady_taper
 from ._scene import Outputs, Scene, figure_3, make_scene, validate_scene
 from ._simulate import Simulation, simulate
 from ._solver import QuasistaticTracker, SmoothTracker, Layout, layout_for, SOLVERS

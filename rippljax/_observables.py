@@ -22,6 +22,7 @@ import jax
 import jax.numpy as jnp
 
 from ._simulate import Simulation
+from ._taper import steady_taper
 
 
 class Observables(NamedTuple):
@@ -33,12 +34,6 @@ class Observables(NamedTuple):
     Gamma: jax.Array
     smooth_wavelength_nm: jax.Array
     smooth_amplitude_nm: jax.Array
-
-
-def steady_taper(x_nm, length_nm):
-    """sin² weights over the steady part [0.2 L, 0.8 L], zero outside."""
-    u = (x_nm - 0.2 * length_nm) / (0.6 * length_nm)
-    return jnp.where((u > 0) & (u < 1), jnp.sin(jnp.pi * jnp.clip(u, 0.0, 1.0)) ** 2, 0.0)
 
 
 def observables(sim: Simulation) -> Observables:

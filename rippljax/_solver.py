@@ -35,6 +35,7 @@ from jax import lax
 from ._hermite import hermite
 from ._kernel import KERNEL_REACH, kernel_d1_d2
 from ._scene import Scene
+from ._taper import steady_taper
 
 #: Grid margin (σ) on both sides of the line, so every deposit stays on the grid.
 GRID_MARGIN = KERNEL_REACH + 1.0
@@ -145,15 +146,6 @@ def _newton_bracketed(Pw, Qw, xa, dx, target, lo, hi, guess, iterations):
     return x
 
 
-def _newton(Pw, Qw, xa, dx, target, guess, iterations):
-    x = guess
-    for _ in range(iterations):
-        p, dp, _ = hermite(Pw, Qw, xa, dx, x)
-        fp = 1.0 + dp
-        x = x - (x + p - target) / jnp.where(fp > 1e-3, fp, 1e-3)
-    return x
-
-
 def _implicit(Pw, Qw, xa, dx, x_hat, target):
     """x̂ (a root of ξ + P(ξ) = target found without gradients) with the implicit gradient.
 
@@ -230,13 +222,6 @@ def _mean_offset(Pw, Qw, xa, dx, x_start, x_end, s_start, s_end):
     total = width / 6.0 * (gap[0] + 4.0 * gap[1] + gap[2])
     positive = span > 0
     return jnp.where(positive, total / jnp.where(positive, span, 1.0), 0.0)
-
-
-def _taper(xi, L):
-    """sin² taper over the steady part [0.2 L, 0.8 L] (zero outside)."""
-    u = (xi - 0.2 * L) / (0.6 * L)
-    inside = (u > 0) & (u < 1)
-    return jnp.where(inside, jnp.sin(jnp.pi * jnp.clip(u, 0.0, 1.0)) ** 2, 0.0)
 
 
 def solve_line(scene: Scene, solver, layout: Layout) -> LineResult:
@@ -333,7 +318,7 @@ def solve_line(scene: Scene, solver, layout: Layout) -> LineResult:
         # rounding (float32 at large s), not a slip, so it is not counted.
         slip = fold & (landing - tip_hat > MIN_SLIP)
         steady = slip & (landing >= 0.2 * L) & (landing <= 0.8 * L)
-        w = jnp.where(slip, _taper(landing, L), 0.0)
+        w = jnp.where(slip, steady_taper(landing, L), 0.0)
         new = Carry(
             dW=dW,
             d2W=d2W,
