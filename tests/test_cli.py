@@ -55,15 +55,13 @@ def test_csv_and_plot_files(tmp_path, capsys):
         (["--N0", "inf"], "--N0"),
         (["--v", "abc"], "--v"),
         (["--grid-step", "20"], "--grid-step"),
-        (["--sigma", "2"], "--grid-step"),  # default grid is σ/25 but the flag says 2 nm ... see below
+        (["--sigma", "2", "--grid-step", "1"], "--grid-step"),  # 1 nm is coarser than σ/5
         (["--bogus"], "--bogus"),
         (["--pileup", "2d"], "--pileup"),
         (["--solver", "fast"], "--solver"),
     ],
 )
 def test_bad_input(args, name, capsys):
-    if args == ["--sigma", "2"]:
-        args = ["--sigma", "2", "--grid-step", "1"]
     with pytest.raises(SystemExit) as info:
         code = main(["simulate", *args])
         raise SystemExit(code)
