@@ -59,6 +59,25 @@ def _add_scene_flags(p):
     p.add_argument("--x64", action="store_true", help="compute in float64")
 
 
+#: Subcommands that live in their own modules: name -> module with
+#: ``add_parser(subparsers)`` and ``run(args) -> int`` (imported lazily, so a
+#: command's dependencies load only when it runs).
+SUBCOMMAND_MODULES = {
+    "sweep": "rippljax._cli_sweep",
+    "critical": "rippljax._cli_sweep",
+    "regimes": "rippljax._cli_sweep",
+    "fit": "fitting.cli",
+    "measure": "rippljax.afm.cli",
+    "fit-profile": "rippljax.afm.cli",
+}
+
+
+def _subcommand_module(name):
+    import importlib
+
+    return importlib.import_module(SUBCOMMAND_MODULES[name])
+
+
 def build_parser():
     parser = _Parser(prog="rippljax", description="Differentiable simulator of AFM-tip nano-ripples (Gnecco et al. 2015).")
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
@@ -69,6 +88,18 @@ def build_parser():
     sim.add_argument("--csv", metavar="FILE", help="write the profile x_nm,height_nm")
     sim.add_argument("--repeat", type=int, default=0, metavar="R", help="run R more times and report timings")
     sim.add_argument("--force", action="store_true", help="overwrite existing --plot/--csv files")
+    registered = set()
+    for name, module_name in SUBCOMMAND_MODULES.items():
+        if module_name in registered:
+            continue
+        try:
+            module = _subcommand_module(name)
+        except ModuleNotFoundError as error:
+            if error.name is not None and module_name.startswith(error.name):
+                continue  # that command is not built yet
+            raise
+        module.add_parser(sub)
+        registered.add(module_name)
     return parser
 
 
@@ -209,6 +240,8 @@ def main(argv=None) -> int:
     try:
         if args.command == "simulate":
             return _simulate_command(args)
+        if args.command in SUBCOMMAND_MODULES:
+            return _subcommand_module(args.command).run(args)
     except InputError as error:
         sys.stderr.write(f"rippljax: error: {error}\n")
         return 2
