@@ -1,0 +1,74 @@
+"""``rippljax measure --plot``: the levelled image, one line with its ridges and troughs, its power spectrum."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ._measure import ImageMeasurement
+from ._wavelength import tapered_spectrum
+
+
+def _shown_line(m: ImageMeasurement) -> int:
+    """The rippled line whose A is the median (the first line when none is rippled)."""
+    good = [i for i, line in enumerate(m.lines) if line.rippled]
+    if not good:
+        return 0
+    order = sorted(good, key=lambda i: m.lines[i].amplitude_nm)
+    return order[len(order) // 2]
+
+
+def plot_measurement(m: ImageMeasurement, path, title: str = "") -> None:
+    """Write the figure to ``path`` (PNG)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from ._level import steady_columns
+
+    image = m.levelled_nm
+    n_panels = 3 if image.shape[0] > 1 else 2
+    fig, axes = plt.subplots(n_panels, 1, figsize=(7.5, 3.0 * n_panels), constrained_layout=True)
+    x_um = np.arange(image.shape[1]) * m.pixel_nm / 1e3
+    index = _shown_line(m)
+    ax = axes[0]
+    if n_panels == 3:
+        extent = (0, x_um[-1], image.shape[0] - 0.5, -0.5)
+        shown = ax.imshow(image, aspect="auto", cmap="afmhot", extent=extent, interpolation="nearest")
+        fig.colorbar(shown, ax=ax, label="height (nm)")
+        ax.axhline(index, color="c", lw=0.8)
+        for x in m.steady_nm:
+            ax.axvline(x / 1e3, color="w", lw=0.6, ls="--")
+        ax.set_xlabel("position along the line x (µm)")
+        ax.set_ylabel("line index")
+        ax.set_title("levelled image (steady part between the dashed lines)", fontsize=9)
+        ax = axes[1]
+    line = m.lines[index]
+    ax.plot(x_um, image[index], color="k", lw=0.8)
+    ax.axvspan(m.steady_nm[0] / 1e3, m.steady_nm[1] / 1e3, color="0.92", zorder=0, label="steady part")
+    if line.rippled and line.extrema is not None:
+        e = line.extrema
+        ax.plot(e.ridge_px * m.pixel_nm / 1e3, e.ridge_nm, "rv", ms=4, label="ridges (fitted)")
+        ax.plot(e.trough_px * m.pixel_nm / 1e3, e.trough_nm, "b^", ms=4, label="troughs (fitted)")
+        text = f"line {index}: λ = {line.wavelength_nm:.1f} nm, A = {line.amplitude_nm:.3f} nm"
+    else:
+        text = f"line {index}: no ripples"
+    ax.set_xlabel("position along the line x (µm)")
+    ax.set_ylabel("height (nm)")
+    ax.legend(loc="upper right", fontsize=7)
+    summary = (f"image: λ = {m.wavelength_nm:.1f} ± {m.wavelength_err_nm or 0:.1f} nm, "
+               f"A = {m.amplitude_nm:.3f} ± {m.amplitude_err_nm or 0:.3f} nm" if m.rippled else "image: no ripples")
+    ax.set_title(f"{title}\n{text}; {summary}".strip(), fontsize=9)
+    ax = axes[-1]
+    steady = steady_columns(image.shape[1], m.trim)
+    freq, power = tapered_spectrum(image[index, steady], m.pixel_nm)
+    ax.semilogy(freq[1:] * 1e3, power[1:] / power[1:].max(), color="k", lw=0.8)
+    if line.rippled:
+        ax.axvline(1e3 / line.wavelength_nm, color="r", lw=0.8, label=f"1/λ, λ = {line.wavelength_nm:.1f} nm")
+        ax.legend(loc="upper right", fontsize=7)
+    ax.set_xlabel("spatial frequency (1/µm)")
+    ax.set_ylabel("power (normalised)")
+    ax.set_title("sin²-tapered power spectrum of that line's steady part", fontsize=9)
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+

@@ -1,0 +1,46 @@
+"""``read_topography``: pick the reader by the file's suffix."""
+
+from __future__ import annotations
+
+import pathlib
+
+from ._afmreader import VENDOR_FORMATS, read_vendor
+from ._errors import AfmFileError
+from ._gwy import read_gwy
+from ._npy import read_npy
+from ._text import read_text
+from ._topography import Topography
+
+TEXT_SUFFIXES = (".csv", ".txt", ".dat", ".asc", ".tsv")
+#: every suffix ``read_topography`` knows
+SUFFIXES = (".gwy", ".npy", ".npz", *TEXT_SUFFIXES, *VENDOR_FORMATS)
+
+
+def read_topography(path, *, channel=None, pixel_nm: float | None = None, height_unit: str | None = None) -> Topography:
+    """Read a topography file as heights in nm.
+
+    .gwy (units from the file), text (.csv .txt .dat .asc .tsv), .npy/.npz
+    (pixel_nm and height_unit, default nm) and, with the ``afm`` extra, .spm
+    .ibw .jpk. Raises :class:`AfmFileError` naming the file and the problem.
+    """
+    p = pathlib.Path(path)
+    suffix = p.suffix.lower()
+    if suffix not in SUFFIXES:
+        raise AfmFileError(path, f"unknown file type {suffix or '(no suffix)'!r}; known: {' '.join(SUFFIXES)}")
+    if p.is_dir():
+        raise AfmFileError(path, "is a directory")
+    if not p.exists():
+        raise AfmFileError(path, "does not exist")
+    if suffix in (".gwy", *VENDOR_FORMATS):
+        for flag, value in (("--pixel-nm", pixel_nm), ("--height-unit", height_unit)):
+            if value is not None:
+                raise AfmFileError(path, f"{flag} applies only to files without units; {suffix} files carry their own")
+        if suffix == ".gwy":
+            return read_gwy(path, channel)
+        return read_vendor(path, channel)
+    height_unit = "nm" if height_unit is None else height_unit
+    if suffix in (".npy", ".npz"):
+        return read_npy(path, channel, pixel_nm, height_unit)
+    if channel is not None:
+        raise AfmFileError(path, "--channel does not apply to text files")
+    return read_text(path, pixel_nm, height_unit)

@@ -1,0 +1,277 @@
+"""``rippljax measure``: λ and A of AFM topography files, as JSON, a fit-input CSV row, or a plot.
+
+Registered in :data:`rippljax.cli.SUBCOMMAND_MODULES`. Module-level imports
+stay light (stdlib only); NumPy and the readers load inside :func:`run`.
+Bad input raises :class:`rippljax.cli.InputError` (exit code 2, one line naming
+the file or flag).
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import os
+import re
+
+#: the fitting layer's measurement schema (issue 4); lateral_force_max_nN is optional
+SCHEMA = ("F_N_nN", "v_um_s", "wavelength_nm", "wavelength_err_nm", "amplitude_nm", "amplitude_err_nm")
+OPTIONAL = ("lateral_force_max_nN",)
+#: the sidecar table a directory may hold (columns: file, F_N_nN, v_um_s[, lateral_force_max_nN])
+CONDITIONS_FILE = "conditions.csv"
+
+
+def add_parser(subparsers) -> None:
+    p = subparsers.add_parser(
+        "measure", help="measure ripple wavelength and amplitude of AFM topography (a file or a directory)",
+        description="Read a topography file (.gwy, text/CSV, .npy/.npz; .spm/.ibw/.jpk with the 'afm' extra), "
+                    "level it line by line and measure lambda and A with the simulator's definitions. "
+                    "A directory gives one CSV row per file in the fitting layer's schema.")
+    p.add_argument("path", metavar="FILE|DIR", help="topography file, or a directory of them")
+    p.add_argument("--channel", metavar="NAME|INDEX", default=None,
+                   help="channel title or id (.gwy), array name (.npz), channel name (vendor files) "
+                        "[the first height channel]")
+    p.add_argument("--axis", choices=["x", "y"], default="x",
+                   help="fast-scan axis = ripple axis: lines run along x (rows) or y (columns) [x]")
+    p.add_argument("--pixel-nm", type=float, default=None, metavar="NM",
+                   help="pixel size along the lines (nm), for files without units (.npy, bare text)")
+    p.add_argument("--height-unit", choices=["nm", "um", "m", "pm", "angstrom"], default=None,
+                   help="unit of the heights in files without units [nm]")
+    level = p.add_mutually_exclusive_group()
+    level.add_argument("--line-degree", type=int, default=1, metavar="D",
+                       help="per-line polynomial levelling degree, fitted over the steady part [1]")
+    level.add_argument("--no-line-level", action="store_true", help="no per-line levelling")
+    p.add_argument("--plane", action="store_true", help="subtract the image's least-squares plane first")
+    p.add_argument("--trim", type=float, default=0.2, metavar="FRACTION",
+                   help="fraction of each line dropped at each end; the rest is the steady part [0.2]; "
+                        "0 measures whole lines")
+    out = p.add_mutually_exclusive_group()
+    out.add_argument("--json", action="store_true", help="print the measurement as one JSON object")
+    out.add_argument("--csv-row", metavar="F_N_nN=...,v_um_s=...", default=None,
+                     help="print one row F_N_nN,v_um_s,wavelength_nm,wavelength_err_nm,amplitude_nm,"
+                          "amplitude_err_nm[,lateral_force_max_nN] for the fitting layer")
+    p.add_argument("--plot", metavar="FILE.png", help="write the levelled image, one line, its power spectrum")
+    p.add_argument("--conditions", metavar="TABLE.csv", default=None,
+                   help=f"directory mode: table file,F_N_nN,v_um_s[,lateral_force_max_nN] "
+                        f"[DIR/{CONDITIONS_FILE}]")
+    p.add_argument("--name-pattern", metavar="REGEX", default=None,
+                   help="directory mode: regex on file names with groups (?P<F_N_nN>...) and (?P<v_um_s>...)")
+    p.add_argument("--output", metavar="FILE.csv", default=None, help="directory mode: write the CSV here [stdout]")
+    p.add_argument("--force", action="store_true", help="overwrite existing --plot/--output files")
+
+
+def _input_error():
+    from rippljax.cli import InputError
+
+    return InputError
+
+
+def _conditions_from_text(text: str, where: str) -> dict:
+    """'F_N_nN=530,v_um_s=10' -> {'F_N_nN': 530.0, 'v_um_s': 10.0}, checked."""
+    values = {}
+    for item in text.split(","):
+        key, sep, value = item.partition("=")
+        key = key.strip()
+        if not sep or key not in SCHEMA[:2] + OPTIONAL:
+            raise _input_error()(f"{where}: expected F_N_nN=<nN>,v_um_s=<µm/s>[,lateral_force_max_nN=<nN>], "
+                                 f"got {item.strip()!r}")
+        values[key] = value.strip()
+    return _checked_conditions(values, where)
+
+
+def _checked_conditions(values: dict, where: str) -> dict:
+    out = {}
+    for key in SCHEMA[:2] + OPTIONAL:
+        text = values.get(key)
+        if text is None or str(text).strip() == "":
+            if key in OPTIONAL:
+                continue
+            raise _input_error()(f"{where}: {key} is missing")
+        try:
+            number = float(text)
+        except ValueError:
+            raise _input_error()(f"{where}: {key}: expected a number, got {text!r}") from None
+        if not math.isfinite(number) or number < 0 or (key == "v_um_s" and number == 0):
+            raise _input_error()(f"{where}: {key}: must be a finite number "
+                                 f"{'> 0' if key == 'v_um_s' else '>= 0'}, got {text!r}")
+        out[key] = number
+    return out
+
+
+def _fmt(value):
+    return "" if value is None else f"{value:.6g}"
+
+
+def csv_header(with_force: bool) -> str:
+    return ",".join(SCHEMA + (OPTIONAL if with_force else ()))
+
+
+def csv_row(conditions: dict, summary: dict, with_force: bool) -> str:
+    """One row of the measurement schema; an empty wavelength means no ripples."""
+    lam = summary["wavelength_nm"] if summary["rippled"] else None
+    cells = [conditions["F_N_nN"], conditions["v_um_s"], lam, summary["wavelength_err_nm"] if lam else None,
+             summary["amplitude_nm"], summary["amplitude_err_nm"]]
+    if with_force:
+        cells.append(conditions.get("lateral_force_max_nN"))
+    return ",".join(_fmt(c) for c in cells)
+
+
+def _measure_file(args, path):
+    from ._measure import measure_image
+    from ._read import read_topography
+
+    topo = read_topography(path, channel=args.channel, pixel_nm=args.pixel_nm, height_unit=args.height_unit)
+    m = measure_image(topo, axis=args.axis, degree=None if args.no_line_level else args.line_degree,
+                      plane=args.plane, trim=args.trim)
+    summary = m.summary()
+    summary.update({
+        "file": str(path), "channel": topo.channel, "units": topo.units_note, "axis": args.axis,
+        "levelling": {"line_degree": None if args.no_line_level else args.line_degree, "plane": args.plane},
+        "acf_peak_median": float(sorted(line.acf_peak for line in m.lines)[len(m.lines) // 2]),
+    })
+    return m, summary
+
+
+def _check_flags(args):
+    InputError = _input_error()
+    if args.pixel_nm is not None and not (math.isfinite(args.pixel_nm) and args.pixel_nm > 0):
+        raise InputError(f"--pixel-nm: must be a positive number of nm, got {args.pixel_nm}")
+    if not (math.isfinite(args.trim) and 0 <= args.trim < 0.5):
+        raise InputError(f"--trim: the fraction dropped at each end must be in [0, 0.5), got {args.trim}")
+    if not args.no_line_level and not 0 <= args.line_degree <= 9:
+        raise InputError(f"--line-degree: must be 0 to 9, got {args.line_degree}")
+
+
+def _text(summary):
+    if summary["rippled"]:
+        return (f"{summary['file']}: wavelength = {summary['wavelength_nm']:.2f} ± {summary['wavelength_err_nm'] or 0:.2f} nm"
+                f"  amplitude = {summary['amplitude_nm']:.4f} ± {summary['amplitude_err_nm'] or 0:.4f} nm"
+                f"  ({summary['n_rippled_lines']}/{summary['n_lines']} lines rippled)")
+    return (f"{summary['file']}: no ripples ({summary['n_rippled_lines']}/{summary['n_lines']} lines rippled); "
+            f"half peak-to-valley = {summary['amplitude_nm']:.4f} nm")
+
+
+def _measure_one(args):
+    import json
+
+    from rippljax.cli import _check_output_path
+
+    _check_output_path("--plot", args.plot, args.force)
+    for flag in ("--conditions", "--name-pattern", "--output"):
+        if getattr(args, flag[2:].replace("-", "_")) is not None:
+            raise _input_error()(f"{flag}: applies to a directory, {args.path!r} is a file")
+    conditions = _conditions_from_text(args.csv_row, "--csv-row") if args.csv_row is not None else None
+    m, summary = _measure_file(args, args.path)
+    if args.plot:
+        from ._plot import plot_measurement
+
+        plot_measurement(m, args.plot, title=os.path.basename(args.path))
+    if conditions is not None:
+        print(csv_row(conditions, summary, "lateral_force_max_nN" in conditions))
+    elif args.json:
+        print(json.dumps(summary))
+    else:
+        print(_text(summary))
+    return 0
+
+
+def _read_conditions_table(path):
+    import csv
+
+    InputError = _input_error()
+    try:
+        with open(path, newline="", encoding="utf-8-sig") as f:
+            rows = [r for r in csv.reader(f) if r and not r[0].lstrip().startswith("#")]
+    except OSError as error:
+        raise InputError(f"{path}: cannot be read ({error.strerror or error})") from None
+    if not rows:
+        raise InputError(f"{path}: is empty; expected a header file,F_N_nN,v_um_s")
+    header = [c.strip() for c in rows[0]]
+    missing = [c for c in ("file", "F_N_nN", "v_um_s") if c not in header]
+    if missing:
+        raise InputError(f"{path}: header {','.join(header)!r} lacks {', '.join(missing)}")
+    table = {}
+    for number, row in enumerate(rows[1:], start=2):
+        if len(row) != len(header):
+            raise InputError(f"{path}: row {number}: {len(row)} cells, the header has {len(header)}")
+        record = dict(zip(header, (c.strip() for c in row)))
+        table[record["file"]] = _checked_conditions(record, f"{path}: row {number}")
+    return table
+
+
+def _measure_directory(args):
+    import json
+
+    from rippljax.cli import _check_output_path
+
+    from ._read import SUFFIXES
+
+    InputError = _input_error()
+    if args.plot:
+        raise InputError("--plot: applies to one file; measure the files one by one to plot them")
+    if args.csv_row is not None:
+        raise InputError("--csv-row: applies to one file; a directory takes its conditions from "
+                         "--conditions or --name-pattern")
+    _check_output_path("--output", args.output, args.force)
+    table_path = args.conditions or os.path.join(args.path, CONDITIONS_FILE)
+    pattern = None
+    if args.name_pattern is not None:
+        try:
+            pattern = re.compile(args.name_pattern)
+        except re.error as error:
+            raise InputError(f"--name-pattern: not a regular expression ({error})") from None
+        if not {"F_N_nN", "v_um_s"} <= set(pattern.groupindex):
+            raise InputError("--name-pattern: needs the named groups (?P<F_N_nN>...) and (?P<v_um_s>...)")
+    table = None
+    if args.conditions is not None or (pattern is None and os.path.isfile(table_path)):
+        table = _read_conditions_table(table_path)
+    if table is None and pattern is None:
+        raise InputError(f"{args.path}: a directory needs the load and velocity of each file: "
+                         f"a table {CONDITIONS_FILE} there, --conditions TABLE.csv or --name-pattern REGEX")
+    skip = {os.path.abspath(table_path), os.path.abspath(args.output) if args.output else None}
+    names = sorted(n for n in os.listdir(args.path)
+                   if os.path.splitext(n)[1].lower() in SUFFIXES and os.path.abspath(os.path.join(args.path, n)) not in skip
+                   and os.path.isfile(os.path.join(args.path, n)))
+    if not names:
+        raise InputError(f"{args.path}: holds no topography files ({' '.join(SUFFIXES)})")
+    results = []
+    for name in names:
+        if table is not None:
+            if name not in table:
+                raise InputError(f"{table_path}: no row for file {name!r}")
+            conditions = table[name]
+        else:
+            match = pattern.search(name)
+            if match is None:
+                raise InputError(f"{os.path.join(args.path, name)}: the file name does not match --name-pattern")
+            conditions = _checked_conditions(match.groupdict(), f"{os.path.join(args.path, name)}: file name")
+        _, summary = _measure_file(args, os.path.join(args.path, name))
+        results.append((name, conditions, summary))
+    if args.json:
+        text = json.dumps([{**s, "conditions": c} for _, c, s in results]) + "\n"
+    else:
+        with_force = any("lateral_force_max_nN" in c for _, c, _ in results)
+        lines = [f"# rippljax measure {args.path}: one row per file, in this order: {', '.join(n for n, _, _ in results)}",
+                 "# an empty wavelength_nm means no ripples; errors are standard errors over the lines",
+                 csv_header(with_force)]
+        lines += [csv_row(c, s, with_force) for _, c, s in results]
+        text = "\n".join(lines) + "\n"
+    if args.output:
+        with open(args.output, "w", encoding="utf-8") as f:
+            f.write(text)
+    else:
+        print(text, end="")
+    return 0
+
+
+def run(args: argparse.Namespace) -> int:
+    from ._errors import AfmFileError
+
+    _check_flags(args)
+    try:
+        if args.command == "measure":
+            if os.path.isdir(args.path):
+                return _measure_directory(args)
+            return _measure_one(args)
+    except AfmFileError as error:
+        raise _input_error()(str(error)) from None
+    raise _input_error()(f"{args.command}: not a command of rippljax.afm")
