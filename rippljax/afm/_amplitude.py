@@ -6,12 +6,15 @@ narrow features (a bump's pit is about σ wide, which can be a few pixels).
 So each ridge and each trough is located on a lightly smoothed copy (Gaussian,
 ``LOCATE_SMOOTH_PX`` = 1 pixel, used only to locate) and its height is the
 vertex of a least-squares parabola through the *raw* pixels around it, over
-the contiguous pixels within ``FIT_FRACTION`` (25 %) of the line's
-peak-to-valley of that extremum: noise averages out over those pixels and a
-fitted vertex is not an extreme of noisy samples. The window is at least 3
-and at most ±λ/4 wide. For a sinusoid the parabola's own bias is below 0.5 %
-of A; for a Gaussian pit about 1 % of its depth (both measured in the tests
-against the noise-free profile).
+the contiguous pixels within ``FIT_FRACTION`` (30 %) of the
+height of that extremum above (below) the line's median: noise averages out
+over those pixels and a fitted vertex is not an extreme of noisy samples. The
+window is at least 3 pixels and at most ±λ/4 wide. The vertex c0 − c1²/(4c2)
+still carries a first-order noise bias Var(c1)/(4|c2|), which is removed with
+Var(c1) from the line's pixel noise (estimated from the upper half of its
+power spectrum, see ``pixel_noise_var``). Measured on the simulator's 3(a) and 3(c)
+lines (benchmarks/afm_accuracy.py): noise-free within 0.3 % of A at 20 and
+10 nm pixels.
 
 Ridges are the local maxima of the smoothed line kept greedily from the
 highest, at least λ/2 apart, and at least half as high (above the line's
@@ -29,7 +32,7 @@ import dataclasses
 import numpy as np
 
 LOCATE_SMOOTH_PX = 1.0
-FIT_FRACTION = 0.25
+FIT_FRACTION = 0.3
 
 
 def gaussian_smooth(y: np.ndarray, sigma_px: float) -> np.ndarray:
@@ -57,7 +60,19 @@ def _extrema(ys: np.ndarray, min_sep: int, lo: int, hi: int):
     return taken
 
 
-def _vertex(y, ys, i, base, max_half):
+def pixel_noise_var(y: np.ndarray) -> float:
+    """Variance (nm²) of white pixel noise in ``y``: the median of its sin²-tapered periodogram over the
+    upper half of the band (0.25 to 0.5 cycles per pixel), where ripples carry little power, divided by
+    ln 2 (the median of an exponential variate) and by the taper's Σw²."""
+    if y.size < 16:
+        return 0.0
+    w = np.sin(np.pi * np.linspace(0.0, 1.0, y.size)) ** 2
+    power = np.abs(np.fft.rfft((y - np.sum(w * y) / np.sum(w)) * w)) ** 2
+    upper = power[int(np.ceil(0.5 * (power.size - 1))):]
+    return float(np.median(upper) / (np.log(2.0) * np.sum(w * w)))
+
+
+def _vertex(y, ys, i, base, max_half, noise_var):
     """Vertex height and position (pixels) of a parabola through the raw pixels around maximum ``i``."""
     level = ys[i] - FIT_FRACTION * (ys[i] - base)
     a = i
@@ -67,13 +82,17 @@ def _vertex(y, ys, i, base, max_half):
     while b < y.size - 1 and b - i < max_half and ys[b + 1] >= level:
         b += 1
     a, b = min(a, max(i - 1, 0)), max(b, min(i + 1, y.size - 1))
-    t = np.arange(a, b + 1) - i
-    c2, c1, c0 = np.polyfit(t, y[a:b + 1], 2)
+    t = np.arange(a, b + 1, dtype=float) - i
+    design = np.column_stack([np.ones_like(t), t, t * t])
+    c0, c1, c2 = np.linalg.lstsq(design, y[a:b + 1], rcond=None)[0]
     if c2 < 0:
         t_star = -c1 / (2 * c2)
         if t[0] <= t_star <= t[-1]:
-            return float(c0 - c1 * c1 / (4 * c2)), i + float(t_star)
-    return float(np.polyval([c2, c1, c0], 0.0)), float(i)
+            # the vertex c0 - c1²/(4 c2) is biased upwards by the noise in c1, by Var(c1)/(4|c2|):
+            # remove that first-order bias, Var(c1) from the line's pixel noise
+            var_c1 = noise_var * float(np.linalg.inv(design.T @ design)[1, 1])
+            return float(c0 - (c1 * c1 - var_c1) / (4 * c2)), i + float(t_star)
+    return float(c0), float(i)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -98,8 +117,9 @@ def fitted_extrema(y: np.ndarray, wavelength_px: float, steady: slice) -> Extrem
         empty = np.zeros(0)
         return Extrema(empty, empty, empty, empty)
     base = float(np.median(ys[lo:hi]))
-    r = [_vertex(y, ys, i, base, max_half) for i in ridges]
-    t = [_vertex(-y, -ys, i, -base, max_half) for i in troughs]
+    noise_var = pixel_noise_var(y[lo:hi])
+    r = [_vertex(y, ys, i, base, max_half, noise_var) for i in ridges]
+    t = [_vertex(-y, -ys, i, -base, max_half, noise_var) for i in troughs]
     return Extrema(
         ridge_px=np.array([p for _, p in r]), ridge_nm=np.array([h for h, _ in r]),
         trough_px=np.array([p for _, p in t]), trough_nm=-np.array([h for h, _ in t]),

@@ -23,8 +23,8 @@ Per line (levelled, steady part = the central 60 % of the scanned extent):
 Per image: mean, standard deviation and standard error (std/√n) over the
 rippled lines (all lines when the image is not rippled, where A falls back to
 half the peak-to-valley of the lightly smoothed steady part). With a single
-line the error is the within-line one: the standard error of the ridge
-spacings for λ, of the fitted ridge and trough heights for A.
+line the error is the within-line one: the standard error of the slope of
+ridge position against ridge number for λ, of the fitted ridge and trough heights for A.
 """
 
 from __future__ import annotations
@@ -117,6 +117,14 @@ def _sem(values):
     return float(np.std(values, ddof=1) / np.sqrt(len(values))) if len(values) > 1 else None
 
 
+def _slope_err(positions):
+    """Standard error of the slope of ridge position against ridge number (the mean spacing)."""
+    if positions.size < 3:
+        return None
+    _, cov = np.polyfit(np.arange(positions.size), positions, 1, cov=True)
+    return float(np.sqrt(cov[0, 0]))
+
+
 def measure_line(y: np.ndarray, pixel_nm: float, steady: slice) -> LineMeasurement:
     """Measure one levelled line (heights nm, spacing ``pixel_nm``); ``steady``: its steady columns."""
     segment = y[steady]
@@ -132,8 +140,7 @@ def measure_line(y: np.ndarray, pixel_nm: float, steady: slice) -> LineMeasureme
         return LineMeasurement(None, lam_acf, r_peak, float(0.5 * (smooth.max() - smooth.min())), None,
                                float(smooth.max()), False, extrema)
     ridges, troughs = extrema.ridge_nm, extrema.trough_nm
-    spacing = np.diff(extrema.ridge_px) * pixel_nm
-    lam_err = _sem(spacing)
+    lam_err = _slope_err(extrema.ridge_px * pixel_nm)
     amp_err = 0.5 * float(np.sqrt(np.var(ridges, ddof=1) / ridges.size + np.var(troughs, ddof=1) / troughs.size))
     return LineMeasurement(
         wavelength_nm=float(lam), wavelength_acf_nm=float(lam_acf), acf_peak=r_peak,
@@ -168,7 +175,8 @@ def measure_image(topo: Topography, *, axis: str = "x", degree: int | None = 1, 
         basis = f"standard error over {len(used)} lines (std/sqrt(n))"
         lam_err, amp_err = _sem(lam), _sem(amp)
     else:
-        basis = "one line: standard error of its ridge spacings (lambda) and fitted ridge/trough heights (A)"
+        basis = ("one line: standard error of the slope of ridge position vs ridge number (lambda) "
+                 "and of the fitted ridge/trough heights (A)")
         lam_err, amp_err = used[0].wavelength_err_nm, used[0].amplitude_err_nm
     std = (lambda v: float(np.std(v, ddof=1)) if len(v) > 1 else None)
     extreme = [m.amplitude_extreme_nm for m in used if m.amplitude_extreme_nm is not None]
