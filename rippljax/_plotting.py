@@ -47,3 +47,35 @@ def plot_line(sim, obs, path) -> None:
         axes[2].set_xlabel("x (µm)")
     fig.savefig(path, dpi=120)
     plt.close(fig)
+
+
+def plot_sweeps(panels, path) -> None:
+    """Figure 4 of the paper: λ (left axis), corrugation/2 and max height (right axis) per swept parameter.
+
+    panels: dicts with ``param``, ``unit``, ``x``, ``observables`` (arrays over x),
+    ``numeric`` (where ``rippled`` changes within the sweep) and ``criterion``
+    (the analytic critical value, or None).
+    """
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, len(panels), figsize=(4.6 * len(panels), 3.8), constrained_layout=True, squeeze=False)
+    for ax, panel in zip(axes[0], panels):
+        x, obs = np.asarray(panel["x"]), panel["observables"]
+        ax.plot(x, np.asarray(obs.wavelength_nm), "o-", color="C0", ms=3, lw=1.2, label="λ")
+        ax.set_xlabel(f"{panel['param']} ({panel['unit']})")
+        ax.set_ylabel("wavelength λ (nm)", color="C0")
+        right = ax.twinx()
+        right.plot(x, np.asarray(obs.amplitude_nm), "-", color="C3", lw=1.2, label="corrugation/2")
+        right.plot(x, np.asarray(obs.max_height_nm), "--", color="C3", lw=1.0, label="max height")
+        right.set_ylabel("height (nm)", color="C3")
+        for i, value in enumerate(panel["numeric"]):
+            ax.axvline(value, color="k", lw=0.9, label=f"{panel['param']}_c numeric" if i == 0 else None)
+        if panel["criterion"] is not None:
+            ax.axvline(panel["criterion"], color="k", lw=0.9, ls=":", label=f"{panel['param']}_c criterion")
+        handles = ax.get_legend_handles_labels()[0] + right.get_legend_handles_labels()[0]
+        ax.legend(handles=handles, fontsize=7, loc="upper center")
+    fig.savefig(path, dpi=120)
+    plt.close(fig)

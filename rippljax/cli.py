@@ -166,6 +166,29 @@ def _number(x):
     return x if math.isfinite(x) else None
 
 
+def observables_record(obs, inputs) -> dict:
+    """One line's observables as the JSON object of ``simulate --json`` (``sweep --json`` lists them)."""
+    rippled = bool(obs.rippled)
+    return {
+        "wavelength_nm": _number(obs.wavelength_nm) if rippled else None,
+        "amplitude_nm": _number(obs.amplitude_nm),
+        "max_height_nm": _number(obs.max_height_nm),
+        "rippled": rippled,
+        "n_slips": int(obs.n_slips),
+        "Gamma": _number(obs.Gamma),
+        "smooth_wavelength_nm": _number(obs.smooth_wavelength_nm) if rippled else None,
+        "smooth_amplitude_nm": _number(obs.smooth_amplitude_nm),
+        "inputs": inputs,
+    }
+
+
+def _run_settings(args, scene, grid_nm, step_nm) -> dict:
+    return {
+        "length_um": args.length, "pileup": scene.pileup, "alpha": float(scene.alpha), "solver": args.solver,
+        "grid_step_nm": grid_nm, "support_step_nm": step_nm, "x64": bool(args.x64),
+    }
+
+
 def _simulate_command(args):
     if args.repeat < 0:
         raise InputError(f"--repeat: must be >= 0, got {args.repeat}")
@@ -196,22 +219,9 @@ def _simulate_command(args):
         run()
         warm.append(time.perf_counter() - t0)
 
-    rippled = bool(obs.rippled)
-    result = {
-        "wavelength_nm": _number(obs.wavelength_nm) if rippled else None,
-        "amplitude_nm": _number(obs.amplitude_nm),
-        "max_height_nm": _number(obs.max_height_nm),
-        "rippled": rippled,
-        "n_slips": int(obs.n_slips),
-        "Gamma": _number(obs.Gamma),
-        "smooth_wavelength_nm": _number(obs.smooth_wavelength_nm) if rippled else None,
-        "smooth_amplitude_nm": _number(obs.smooth_amplitude_nm),
-        "inputs": {
-            "N_nm_s": args.N, "N0_J_s": args.N0, "k_N_m": args.k, "v_um_s": args.v, "sigma_nm": args.sigma,
-            "length_um": args.length, "pileup": scene.pileup, "alpha": float(scene.alpha), "solver": args.solver,
-            "grid_step_nm": grid_nm, "support_step_nm": step_nm, "x64": bool(args.x64),
-        },
-    }
+    inputs = {"N_nm_s": args.N, "N0_J_s": args.N0, "k_N_m": args.k, "v_um_s": args.v, "sigma_nm": args.sigma}
+    result = observables_record(obs, inputs | _run_settings(args, scene, grid_nm, step_nm))
+    rippled = result["rippled"]
     if args.repeat:
         result["timing"] = {"first_s": first, "warm_median_s": statistics.median(warm), "repeats": args.repeat}
     if args.csv:

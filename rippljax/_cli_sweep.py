@@ -1,0 +1,200 @@
+"""Command line: ``rippljax sweep``, ``rippljax critical``, ``rippljax regimes``."""
+
+from __future__ import annotations
+
+import argparse
+import json
+
+from .cli import InputError, _add_scene_flags, _check_output_path, _finite_float, _number, observables_record
+
+#: --param name -> (Scene field, unit, figure-4 range around figure 3(a) used by ``--param all``)
+SWEEP_PARAMS = {
+    "N": ("N_nm_s", "nm/s", (40.0, 320.0)),
+    "v": ("v_um_s", "µm/s", (2.0, 16.0)),
+    "k": ("k_N_m", "N/m", (0.7, 3.0)),
+}
+
+
+def add_parser(sub):
+    p = sub.add_parser("sweep", help="observables against N, v or k (the paper's figure 4)")
+    _add_scene_flags(p)
+    p.add_argument("--param", choices=[*SWEEP_PARAMS, "all"], required=True,
+                   help="swept parameter; 'all' runs the three panels of figure 4 over default ranges")
+    p.add_argument("--from", dest="start", type=_finite_float("--from"), help="first value (unit of --param)")
+    p.add_argument("--to", dest="stop", type=_finite_float("--to"), help="last value (unit of --param)")
+    p.add_argument("--num", type=int, default=64, help="number of points [64]")
+    p.add_argument("--fixed-N0", action="store_true",
+                   help="keep N0 fixed while N varies (default: N0/N fixed, as in the paper's figure 4(a))")
+    p.add_argument("--chunk-size", type=int, default=64, help="lines per compiled batch [64]")
+    p.add_argument("--json", action="store_true", help="print a JSON list, one object per point")
+    p.add_argument("--plot", metavar="FILE.png", help="write a figure 4-style plot")
+    p.add_argument("--force", action="store_true", help="overwrite an existing --plot file")
+
+    c = sub.add_parser("critical", help="numeric critical N, v or k beside the analytic criterion")
+    _add_scene_flags(c)
+    c.add_argument("--param", choices=list(SWEEP_PARAMS), required=True, help="N (N0/N kept), v or k")
+    c.add_argument("--rtol", type=_finite_float("--rtol"), default=1e-3, help="relative bracket width [1e-3]")
+    c.add_argument("--json", action="store_true", help="print one JSON object")
+
+    r = sub.add_parser("regimes", help="critical Γ of ripples (Γ_c), bumps (Γ_b) and permanent stick (Γ_u)")
+    law = r.add_mutually_exclusive_group()
+    law.add_argument("--pileup", choices=["1d", "3d"], default="1d", help="pile-up law [1d]")
+    law.add_argument("--alpha", type=_finite_float("--alpha"), default=None, help="pile-up factor α")
+    r.add_argument("--x64", action="store_true", help="compute in float64")
+    r.add_argument("--json", action="store_true", help="print one JSON object")
+
+
+def run(args) -> int:
+    if getattr(args, "x64", False):
+        import jax
+
+        jax.config.update("jax_enable_x64", True)
+    return {"sweep": _sweep, "critical": _critical, "regimes": _regimes}[args.command](args)
+
+
+def _base(args):
+    from .cli import _scene_and_solver
+
+    scene, solver, _, _, _ = _scene_and_solver(args)
+    return scene, solver
+
+
+def _values(args, param):
+    import numpy as np
+
+    if args.param == "all":
+        if args.start is not None or args.stop is not None:
+            raise InputError("--from/--to: not used with --param all (it runs figure 4's ranges)")
+        start, stop = SWEEP_PARAMS[param][2]
+    else:
+        if args.start is None or args.stop is None:
+            raise InputError(f"--from/--to: give the range of --param {param} ({SWEEP_PARAMS[param][1]})")
+        start, stop = args.start, args.stop
+    positive = param != "N"
+    for flag, value in (("--from", start), ("--to", stop)):
+        if not np.isfinite(value) or value < 0 or (positive and value == 0):
+            raise InputError(f"{flag}: {param} must be {'positive' if positive else 'non-negative'}, got {value}")
+    return np.linspace(start, stop, args.num)
+
+
+def _transition(x, rippled):
+    """Midpoints between neighbouring sweep points where ``rippled`` changes."""
+    return [0.5 * (x[i] + x[i + 1]) for i in range(len(x) - 1) if rippled[i] != rippled[i + 1]]
+
+
+def _sweep(args):
+    import numpy as np
+
+    from . import _regimes
+    from ._sweep import sweep
+
+    if args.num < 2:
+        raise InputError(f"--num: at least 2 points, got {args.num}")
+    if args.chunk_size < 1:
+        raise InputError(f"--chunk-size: must be >= 1, got {args.chunk_size}")
+    _check_output_path("--plot", args.plot, args.force)
+    scene, solver = _base(args)
+    params = list(SWEEP_PARAMS) if args.param == "all" else [args.param]
+    criterion_gamma = _regimes.criterion_gamma(float(scene.alpha))
+    records, panels = [], []
+    for param in params:
+        field, unit, _ = SWEEP_PARAMS[param]
+        x = _values(args, param)
+        result = sweep(scene, {field: x}, solver=solver, scale_N0_with_N=not args.fixed_N0, chunk_size=args.chunk_size)
+        obs = result.observables
+        for i in range(len(x)):
+            inputs = {name: float(result.params[name][i]) for name in ("N_nm_s", "N0_J_s", "k_N_m", "v_um_s", "sigma_nm")}
+            inputs |= {"length_um": args.length, "pileup": scene.pileup, "alpha": float(scene.alpha),
+                       "solver": args.solver, "swept": field}
+            point = type(obs)(*(np.asarray(f)[i] for f in obs))
+            records.append(observables_record(point, inputs))
+        criterion = _criterion_value(scene, param, criterion_gamma, args.fixed_N0)
+        panels.append({"param": param, "field": field, "unit": unit, "x": x, "observables": obs,
+                       "numeric": _transition(x, np.asarray(obs.rippled)), "criterion": criterion})
+    if args.plot:
+        from ._plotting import plot_sweeps
+
+        plot_sweeps(panels, args.plot)
+    if args.json:
+        print(json.dumps(records))
+    else:
+        for panel in panels:
+            marks = ", ".join(f"{c:.4g}" for c in panel["numeric"]) or "none in range"
+            crit = "—" if panel["criterion"] is None else f"{panel['criterion']:.4g}"
+            print(f"{panel['param']} ({panel['unit']}): ripples change at {marks}; criterion {crit}")
+    return 0
+
+
+def _criterion_value(scene, param, Gamma_crit, fixed_N0):
+    Gamma = float(scene.Gamma)
+    if Gamma <= 0 or (param == "N" and fixed_N0):
+        return None  # with N0 fixed, Γ does not depend on N
+    if param == "N":
+        return float(scene.N_nm_s) * Gamma_crit / Gamma
+    field = SWEEP_PARAMS[param][0]
+    return float(getattr(scene, field)) * Gamma / Gamma_crit
+
+
+def _critical(args):
+    from . import _regimes
+
+    if not (0 < args.rtol < 0.5):
+        raise InputError(f"--rtol: must lie in (0, 0.5), got {args.rtol}")
+    scene, solver = _base(args)
+    if float(scene.N0_J_s) <= 0:
+        raise InputError("--N0: must be positive for a critical value (Γ = 0 never ripples)")
+    try:
+        value = _regimes.critical_value(scene, args.param, solver=solver, rtol=args.rtol)
+    except ValueError as error:
+        raise InputError(str(error)) from None
+    out = {
+        "param": value.param,
+        "numeric": value.numeric,
+        "criterion": value.criterion,
+        "unit": value.unit,
+        "numeric_bracket": list(value.numeric_bracket),
+        "rtol": value.rtol,
+        "Gamma_c": value.Gamma_c,
+        "Gamma_c_criterion": value.Gamma_c_criterion,
+        "definition": "numeric: smallest ripple-forming Γ (>= 2 slips in the steady part) on this line, mapped "
+                      "to the parameter with the others fixed (N0/N kept for N); criterion: Γ = 1/S''(0)",
+    }
+    if args.json:
+        print(json.dumps(out))
+    else:
+        print(f"{value.param}_c = {value.numeric:.4g} {value.unit} (numeric, ±{value.rtol:g} relative); "
+              f"criterion k < 1.406·N0/(σv) gives {value.criterion:.4g} {value.unit}")
+    return 0
+
+
+def _regimes(args):
+    import rippljax as rj
+
+    from . import _regimes
+
+    if args.alpha is not None and not (0 <= args.alpha < 1):
+        raise InputError(f"--alpha: must lie in [0, 1), got {args.alpha}")
+    scene = rj.make_scene(pileup=args.pileup if args.alpha is None else "custom", alpha=args.alpha)
+    b = _regimes.regime_bounds(scene, progress=True)
+    out = {
+        "pileup": scene.pileup,
+        "alpha": b.alpha,
+        "Gamma_c": b.Gamma_c,
+        "Gamma_u": b.Gamma_u,
+        "Gamma_u_err": b.Gamma_u_err,
+        "Gamma_b": b.Gamma_b,
+        "Gamma_c_criterion": b.Gamma_c_criterion,
+        "trace_width_over_sigma": b.trace_width_over_sigma,
+        "definitions": {
+            "Gamma_c": f"smallest Γ with >= 2 slips in the steady part of a {_regimes.REGIME_LINE:g}σ line",
+            "Gamma_b": "ripples -> bumps: λ equals one stick trace's width (|S| > 1 % of its peak)",
+            "Gamma_u": "permanent stick, infinite line: λ^(-1/2) extrapolated to zero from lines of "
+                       f"{_regimes.UPPER_EDGE_LINE:g}σ near the edge",
+        },
+    }
+    if args.json:
+        print(json.dumps({k: (_number(v) if isinstance(v, float) else v) for k, v in out.items()}))
+    else:
+        print(f"Γ_c = {b.Gamma_c:.4f} (criterion {b.Gamma_c_criterion:.4f}), Γ_b = {b.Gamma_b:.4f}, "
+              f"Γ_u = {b.Gamma_u:.4f} ± {b.Gamma_u_err:.4f}")
+    return 0

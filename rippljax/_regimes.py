@@ -1,0 +1,219 @@
+"""Critical values and regimes: where ripples start (Γ_c), turn into bumps (Γ_b) and stop (Γ_u).
+
+Γ = N0/(kσv) alone sets the tip's motion (DESIGN.md section 2), so every
+critical value is a critical Γ mapped back to one parameter with the others
+fixed: k_c = N0/(σ v Γ_c), v_c = N0/(k σ Γ_c), and, with N0 following N (the
+paper's figures 3(b), 4(a): both follow the load), N_c = N·Γ_c/Γ.
+
+- Γ_c, numeric: the smallest Γ at which the line has ripples (``rippled``:
+  at least two slips in its steady part), found by batched bracketing (a
+  batch of Γ per round, the bracket cut to one interval of it) to a stated
+  tolerance. It depends on the line: near Γ_c the first slip comes late, so a
+  short line reports a slightly higher Γ_c.
+- Γ_c, criterion (appendix A.1.2): stick-slip once the pit's curvature after a
+  time σ/v exceeds the spring's, Γ > 1/S''(0); S''(0) = 1 + 6αe⁻² (1.406 for
+  α = 1/2) is derived here by differentiating the kernel twice.
+- Γ_b: ripples become separate bumps when λ exceeds the width of one stick
+  trace (the kernel's support above 1 % of its peak; 9.6σ for α = 1/2).
+- Γ_u: above it the tip never slips (permanent stick). λ diverges roughly as
+  (Γ_u − Γ)^−2 (DESIGN.md section 3), so Γ_u is where λ^−1/2, measured on
+  long lines close to the edge, extrapolates to zero. A finite line shows the
+  edge lower (where λ exceeds the line); Γ_u here is the infinite-line value.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import NamedTuple
+
+import jax
+import numpy as np
+
+from ._kernel import kernel
+from ._scene import Scene
+from ._sweep import simulate_dimensionless
+
+#: Parameters with a critical value, and their units.
+CRITICAL_UNITS = {"N": "nm/s", "v": "um/s", "k": "N/m"}
+#: Line length (σ) on which the regime bounds are measured.
+REGIME_LINE = 400.0
+#: Line lengths (σ) of the ladder above Γ_c and of the runs near Γ_u.
+LADDER_LINE = 1000.0
+UPPER_EDGE_LINE = 3000.0
+
+
+def kernel_centre_curvature(alpha) -> float:
+    """S''(0) by differentiating the kernel twice (the paper's 1.406 for α = 1/2)."""
+    return float(jax.grad(jax.grad(kernel))(0.0, alpha))
+
+
+def criterion_gamma(alpha) -> float:
+    """The analytic ripple criterion Γ > 1/S''(0) of appendix A.1.2."""
+    return 1.0 / kernel_centre_curvature(alpha)
+
+
+def trace_width(alpha, fraction: float = 0.01) -> float:
+    """Width (σ) of one stick trace: where |S(u)| exceeds ``fraction`` of its peak."""
+    u = np.linspace(-12.0, 12.0, 24001)
+    s = np.abs(np.asarray(kernel(u, alpha), np.float64))
+    inside = u[s >= fraction * s.max()]
+    return float(inside.max() - inside.min())
+
+
+def _rippled(scene, Gamma, L, solver, progress):
+    r = simulate_dimensionless(scene, Gamma, np.full(len(Gamma), L), solver=solver, progress=progress)
+    return r
+
+
+def critical_gamma(
+    scene: Scene,
+    *,
+    length_over_sigma: float | None = None,
+    solver=None,
+    rtol: float = 1e-3,
+    batch: int = 8,
+    bracket: tuple[float, float] = (0.2, 1.6),
+    progress=False,
+) -> tuple[float, float]:
+    """Bracket (lo, hi) of the lower critical Γ: no ripples at lo, ripples at hi, hi/lo − 1 ≤ rtol.
+
+    The scene sets α; the line is the scene's unless ``length_over_sigma`` is given.
+    """
+    L = float(scene.length_over_sigma) if length_over_sigma is None else float(length_over_sigma)
+    lo, hi = bracket
+    ends = _rippled(scene, np.array([lo, hi]), L, solver, progress)["rippled"]
+    if ends[0]:
+        raise ValueError(f"Gamma: the line already has ripples at Γ = {lo}; no lower critical value above it")
+    if not ends[1]:
+        raise ValueError(
+            f"length_um: no ripples up to Γ = {hi} on a line of {L:.0f}σ; use a longer line"
+        )
+    while hi / lo - 1.0 > rtol:
+        Gamma = np.linspace(lo, hi, batch + 2)[1:-1]
+        rippled = _rippled(scene, Gamma, L, solver, progress)["rippled"]
+        first = int(np.argmax(rippled)) if rippled.any() else batch
+        hi = Gamma[first] if first < batch else hi
+        lo = Gamma[first - 1] if first > 0 else lo
+    return float(lo), float(hi)
+
+
+class CriticalValue(NamedTuple):
+    param: str
+    numeric: float  # midpoint of the bracket
+    numeric_bracket: tuple[float, float]
+    criterion: float
+    unit: str
+    Gamma_c: float
+    Gamma_c_criterion: float
+    rtol: float
+
+
+def critical_value(scene: Scene, param: str, *, solver=None, rtol: float = 1e-3, batch: int = 8) -> CriticalValue:
+    """Numeric critical N, v or k of ``scene`` (the others fixed; N0/N kept for N) and the criterion's."""
+    if param not in CRITICAL_UNITS:
+        raise ValueError(f"param: expected one of {', '.join(CRITICAL_UNITS)}, got {param!r}")
+    lo, hi = critical_gamma(scene, solver=solver, rtol=rtol, batch=batch)
+    Gamma = float(scene.Gamma)
+    if Gamma <= 0:
+        raise ValueError("N0_J_s: must be positive to have a critical value (Γ = 0 never ripples)")
+    crit = criterion_gamma(float(scene.alpha))
+
+    def to_param(G):
+        # Γ ∝ N (N0 follows N), Γ ∝ 1/v, Γ ∝ 1/k
+        if param == "N":
+            return float(scene.N_nm_s) * G / Gamma
+        return float(getattr(scene, {"v": "v_um_s", "k": "k_N_m"}[param])) * Gamma / G
+
+    bracket = tuple(sorted((to_param(lo), to_param(hi))))
+    return CriticalValue(
+        param=param,
+        numeric=0.5 * (bracket[0] + bracket[1]),
+        numeric_bracket=bracket,
+        criterion=to_param(crit),
+        unit=CRITICAL_UNITS[param],
+        Gamma_c=0.5 * (lo + hi),
+        Gamma_c_criterion=crit,
+        rtol=rtol,
+    )
+
+
+class RegimeBounds(NamedTuple):
+    alpha: float
+    Gamma_c: float  # ripples start (line of REGIME_LINE σ)
+    Gamma_b: float  # ripples become bumps (λ = one trace width)
+    Gamma_u: float  # permanent stick (infinite-line extrapolation)
+    Gamma_u_err: float  # spread of the extrapolation
+    Gamma_c_criterion: float
+    trace_width_over_sigma: float
+
+
+def _upper_edge(scene, Gamma_c, solver, progress):
+    """Γ_u from λ^−1/2 → 0, and the (Γ, λ/σ) samples for Γ_b."""
+    L = UPPER_EDGE_LINE
+    # a coarse ladder above Γ_c; the runs with enough steady slips measure λ
+    Gamma = Gamma_c * np.geomspace(1.05, 3.6, 10)
+    r = _rippled(scene, Gamma, LADDER_LINE, solver, progress)
+    good = r["rippled"] & (r["n_slips"] >= 6)
+    if good.sum() < 3:
+        raise ValueError("Gamma: too few rippled runs to locate the permanent-stick edge")
+    G, lam = Gamma[good], r["wavelength_over_sigma"][good]
+    samples = (G, lam)
+    # refine towards the edge: three runs between the last good point and the extrapolated edge
+    for _ in range(2):
+        y = lam ** -0.5
+        slope, intercept = np.polyfit(G[-3:], y[-3:], 1)
+        edge = -intercept / slope
+        closer = G[-1] + (edge - G[-1]) * np.array([0.35, 0.55, 0.7])
+        r = _rippled(scene, closer, L, solver, progress)
+        ok = r["rippled"] & (r["n_slips"] >= 6)
+        if not ok.any():
+            break
+        G = np.concatenate([G, closer[ok]])
+        lam = np.concatenate([lam, r["wavelength_over_sigma"][ok]])
+    y = lam ** -0.5
+    near = np.polyfit(G[-3:], y[-3:], 1)
+    wide = np.polyfit(G[-5:], y[-5:], 2)
+    edge_linear = -near[1] / near[0]
+    roots = np.roots(wide)
+    roots = roots[np.isreal(roots)].real
+    edge_quadratic = roots[np.argmin(np.abs(roots - edge_linear))] if roots.size else edge_linear
+    return 0.5 * (edge_linear + edge_quadratic), 0.5 * abs(edge_linear - edge_quadratic), samples
+
+
+def regime_bounds(scene: Scene, *, solver=None, rtol: float = 2e-3, progress=False) -> RegimeBounds:
+    """Γ_c, Γ_b and Γ_u of the scene's pile-up law (the rest of the scene does not matter)."""
+    alpha = float(scene.alpha)
+    lo, hi = critical_gamma(scene, length_over_sigma=REGIME_LINE, solver=solver, rtol=rtol, progress=progress)
+    Gamma_c = 0.5 * (lo + hi)
+    Gamma_u, Gamma_u_err, (G, lam) = _upper_edge(scene, Gamma_c, solver, progress)
+    width = trace_width(alpha)
+    above = np.nonzero(lam >= width)[0]
+    if above.size and above[0] > 0:
+        i = above[0]
+        # log-linear interpolation of λ(Γ) between the ladder points around the width
+        t = (math.log(width) - math.log(lam[i - 1])) / (math.log(lam[i]) - math.log(lam[i - 1]))
+        Gamma_b = float(G[i - 1] + t * (G[i] - G[i - 1]))
+    else:
+        Gamma_b = float(G[0]) if above.size else float("nan")
+    return RegimeBounds(
+        alpha=alpha,
+        Gamma_c=Gamma_c,
+        Gamma_b=Gamma_b,
+        Gamma_u=float(Gamma_u),
+        Gamma_u_err=float(Gamma_u_err),
+        Gamma_c_criterion=criterion_gamma(alpha),
+        trace_width_over_sigma=width,
+    )
+
+
+def classify(Gamma: float, bounds: RegimeBounds) -> str:
+    """The regime of a Γ: continuous sliding, ripples, bumps or permanent stick."""
+    if not math.isfinite(Gamma) or Gamma < 0:
+        raise ValueError(f"Gamma: must be a finite non-negative number, got {Gamma}")
+    if Gamma < bounds.Gamma_c:
+        return "continuous sliding"
+    if Gamma < bounds.Gamma_b:
+        return "ripples"
+    if Gamma < bounds.Gamma_u:
+        return "bumps"
+    return "permanent stick"
