@@ -6,8 +6,11 @@ from ._taper import steady_taper
 from ._scene import Outputs, Scene, figure_3, make_scene, validate_scene
 from ._simulate import Simulation, simulate
 from ._solver import QuasistaticTracker, SmoothTracker, Layout, layout_for, SOLVERS
+from ._master import MasterCurves, master_curves
 
 __all__ = [
+    "MasterCurves",
+    "master_curves",
     "Layout",
     "Observables",
     "Outputs",
