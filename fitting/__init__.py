@@ -1,1 +1,40 @@
-"""The fitting layer (recovering N, N0/k and σ from measured λ and A) lives here; see issue 4."""
+"""The fitting layer: recover N, N0/k, k and σ (or the load laws) from measured λ and A, with errors.
+
+    import fitting
+    series = fitting.read_series("data/synthetic_velocity_series.csv")
+    result = fitting.fit(series, fix={"k_N_m": 2.0})
+    result.to_json()
+
+Predictions come from the simulator's master curves (``rippljax.master_curves``);
+``simulate_series`` runs a whole series through the simulator itself (one vmap).
+See docs/sections/fitting.md.
+"""
+
+from ._fit import FitResult, fit
+from ._measurements import COLUMNS, REQUIRED, MeasurementError, Series, parse_series, read_series, series_from_arrays, write_series
+from ._models import LoadSeries, OneLoad, model_for
+from ._optimisers import METHODS, adam, lbfgs, levenberg_marquardt, optimistix_lm
+from ._simulate_series import simulate_series, simulator_check
+
+__all__ = [
+    "COLUMNS",
+    "FitResult",
+    "LoadSeries",
+    "METHODS",
+    "MeasurementError",
+    "OneLoad",
+    "REQUIRED",
+    "Series",
+    "adam",
+    "fit",
+    "lbfgs",
+    "levenberg_marquardt",
+    "model_for",
+    "optimistix_lm",
+    "parse_series",
+    "read_series",
+    "series_from_arrays",
+    "simulate_series",
+    "simulator_check",
+    "write_series",
+]

@@ -1,0 +1,56 @@
+"""Figure of a fit in the manner of the paper's figure 5: λ and A (and F_L,max) against F_N or v."""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+def plot_fit(result, series, path, curves=None):
+    """Data with error bars, model curves from the master curves; x axis F_N (load series) or v."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    import jax.numpy as jnp
+    from rippljax._master import master_curves
+
+    from ._models import LoadSeries, OneLoad
+
+    curves = master_curves(result.pileup) if curves is None else curves
+    p = result.raw_values
+    model = OneLoad() if result.model == "one_load" else LoadSeries(offset="F_0_nN" in result.names)
+    by_load = not series.one_load
+    x_data = series.F_N_nN if by_load else series.v_um_s
+    lo, hi = float(x_data.min()), float(x_data.max())
+    span = hi - lo if hi > lo else max(hi, 1.0)
+    x = np.linspace(max(lo - 0.15 * span, 1e-3 * hi), hi + 0.15 * span, 400)
+    v_ref = float(np.median(series.v_um_s))
+    F_ref = float(np.median(series.F_N_nN))
+    F = x if by_load else np.full_like(x, F_ref)
+    v = np.full_like(x, v_ref) if by_load else x
+    N, N0, k, sigma = model.row_parameters(p, jnp.asarray(F), jnp.asarray(v))
+    pred = curves.predict(N_nm_s=N, N0_J_s=N0, k_N_m=k, v_um_s=jnp.asarray(v), sigma_nm=sigma)
+    rippled = np.asarray(pred.rippled)
+    panels = [("wavelength_nm", "wavelength_err_nm", series.rippled, np.asarray(pred.wavelength_nm), "wavelength λ (nm)"),
+              ("amplitude_nm", "amplitude_err_nm", series.has_amplitude, np.asarray(pred.amplitude_nm), "amplitude A (nm)")]
+    if series.has_lateral_force:
+        panels.append(("lateral_force_max_nN", "lateral_force_max_err_nN", series.has_force,
+                       np.asarray(pred.lateral_force_max_nN), "max lateral force F_L,max (nN)"))
+    fig, axes = plt.subplots(1, len(panels), figsize=(4.2 * len(panels), 3.6), constrained_layout=True)
+    for ax, (col, err, has, model_y, label) in zip(np.atleast_1d(axes), panels):
+        ax.errorbar(x_data[has], getattr(series, col)[has], yerr=getattr(series, err)[has], fmt="o", ms=4,
+                    capsize=2, color="k", label="data")
+        none = ~series.rippled
+        if none.any():
+            ax.plot(x_data[none], np.zeros(none.sum()), "x", color="tab:red", label="no ripples seen")
+        ax.plot(x[rippled], model_y[rippled], "-", color="tab:blue", label="fit (master curves)")
+        ax.set_xlabel("normal load F_N (nN)" if by_load else "scan velocity v (µm/s)")
+        ax.set_ylabel(label)
+        ax.set_ylim(bottom=0)
+    np.atleast_1d(axes)[0].legend(fontsize=8)
+    what = f"v = {v_ref:g} µm/s" if by_load else f"F_N = {F_ref:g} nN"
+    fig.suptitle(f"rippljax fit ({result.model.replace('_', ' ')}, {what}, pile-up {result.pileup}): "
+                 f"χ²/dof = {result.chi2_dof:.3g}", fontsize=10)
+    fig.savefig(path, dpi=120)
+    plt.close(fig)

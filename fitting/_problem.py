@@ -1,0 +1,123 @@
+"""The least-squares problem of a series: whitened residuals of λ, A and F_L,max, and the onset penalty.
+
+Predictions come from the master curves (``rippljax.master_curves``): each row's
+Γ = N0/(kσv) gives λ = σ·f(Γ), A = (Nσ/v)·g(Γ), F_L,max = kσ·p(Γ). Residuals are
+(model − data)/error for every measured value. The onset enters as a smooth
+hinge on Γ − Γ_c: a row without ripples costs ``hinge((Γ − Γ_c)/Γ_c)/τ`` and a
+rippled row ``hinge((Γ_c − Γ)/Γ_c)/τ``, with hinge(x) = ε·softplus(x/ε),
+ε = 0.002, τ = 0.01 (a model 1 % on the wrong side of the onset costs about
+one error bar). The penalties are ≈ 0 wherever the data and the model agree
+on the regime, and are not counted as data in χ²/dof.
+"""
+
+from __future__ import annotations
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from rippljax._master import MasterCurves
+
+ONSET_EPS = 0.002
+ONSET_TAU = 0.01
+
+
+def _hinge(x):
+    return ONSET_EPS * jax.nn.softplus(x / ONSET_EPS)
+
+
+class Problem(eqx.Module):
+    """A series, its model, which parameters are free and the master curves, ready for jit/grad."""
+
+    curves: MasterCurves
+    F_N_nN: jax.Array
+    v_um_s: jax.Array
+    data: jax.Array  # (3, n): λ, A, F_L,max (1 where missing)
+    err: jax.Array  # (3, n)
+    mask: jax.Array  # (3, n) bool
+    rippled: jax.Array
+    fixed_log: dict
+    log_lo: jax.Array
+    log_hi: jax.Array
+    free: tuple = eqx.field(static=True)
+    model: object = eqx.field(static=True)
+
+    @property
+    def n_rows(self):
+        return self.F_N_nN.shape[0]
+
+    # -- parameters ---------------------------------------------------------
+    def params(self, logp):
+        """Physical parameter dict from the free log-parameters (fixed ones added)."""
+        p = {n: jnp.exp(logp[i]) for i, n in enumerate(self.free)}
+        p.update({n: jnp.exp(v) for n, v in self.fixed_log.items()})
+        return p
+
+    def logp_of_z(self, z):
+        return self.log_lo + (self.log_hi - self.log_lo) * jax.nn.sigmoid(z)
+
+    def z_of_logp(self, logp):
+        t = jnp.clip((logp - self.log_lo) / (self.log_hi - self.log_lo), 1e-9, 1 - 1e-9)
+        return jnp.log(t) - jnp.log1p(-t)
+
+    # -- model --------------------------------------------------------------
+    def row_parameters(self, logp):
+        return self.model.row_parameters(self.params(logp), self.F_N_nN, self.v_um_s)
+
+    def predict(self, logp):
+        N, N0, k, sigma = self.row_parameters(logp)
+        return self.curves.predict(N_nm_s=N, N0_J_s=N0, k_N_m=k, v_um_s=self.v_um_s, sigma_nm=sigma)
+
+    def data_residuals(self, logp):
+        pred = self.predict(logp)
+        model = jnp.stack([pred.wavelength_nm, pred.amplitude_nm, pred.lateral_force_max_nN])
+        return jnp.where(self.mask, (model - self.data) / self.err, 0.0).reshape(-1), pred.Gamma
+
+    def residuals(self, logp):
+        """All residuals: 3n data entries (zero where not measured), then n onset penalties."""
+        r, Gamma = self.data_residuals(logp)
+        x = (Gamma - self.curves.Gamma_c) / self.curves.Gamma_c
+        penalty = jnp.where(self.rippled, _hinge(-x), _hinge(x)) / ONSET_TAU
+        return jnp.concatenate([r, penalty])
+
+    def residuals_z(self, z):
+        return self.residuals(self.logp_of_z(z))
+
+    def chi2(self, logp):
+        r = self.residuals(logp)
+        return jnp.sum(r * r)
+
+    def chi2_z(self, z):
+        return self.chi2(self.logp_of_z(z))
+
+
+def make_problem(series, model, curves: MasterCurves, fixed: dict, bounds: dict) -> Problem:
+    """Build the :class:`Problem`; ``fixed`` maps full parameter names to physical values."""
+    data = np.stack([series.wavelength_nm, series.amplitude_nm, series.lateral_force_max_nN])
+    err = np.stack([series.wavelength_err_nm, series.amplitude_err_nm, series.lateral_force_max_err_nN])
+    mask = np.stack([series.rippled, series.has_amplitude, series.has_force])
+    data = np.where(mask, data, 1.0)
+    err = np.where(mask, err, 1.0)
+    free = tuple(n for n in model.names if n not in fixed)
+    if not free:
+        raise ValueError("--fix: every parameter is fixed; nothing left to fit")
+    lo = np.array([np.log(bounds[n][0]) for n in free])
+    hi = np.array([np.log(bounds[n][1]) for n in free])
+    for n, value in fixed.items():
+        if not np.isfinite(value) or value <= 0:
+            raise ValueError(f"--fix: {n} must be a positive number, got {value}")
+    return Problem(
+        curves=curves,
+        F_N_nN=jnp.asarray(series.F_N_nN),
+        v_um_s=jnp.asarray(series.v_um_s),
+        data=jnp.asarray(data),
+        err=jnp.asarray(err),
+        mask=jnp.asarray(mask),
+        rippled=jnp.asarray(series.rippled),
+        fixed_log={n: jnp.asarray(np.log(v)) for n, v in fixed.items()},
+        log_lo=jnp.asarray(lo),
+        log_hi=jnp.asarray(hi),
+        free=free,
+        model=model,
+    )

@@ -1,0 +1,117 @@
+"""A whole series as one batched simulation: every row becomes a scene, one ``vmap`` of ``rippljax.simulate``.
+
+Used to check a fit through the real simulator (not the master-curve
+surrogate): :func:`simulator_check` simulates each row at the fitted
+parameters and reports χ² and the relative deviation of λ, A (and F_L,max)
+from the surrogate's predictions. It is also how the synthetic series in
+``data/`` are made.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import NamedTuple
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+import rippljax as rj
+
+
+class SeriesSimulation(NamedTuple):
+    wavelength_nm: np.ndarray  # NaN where the line has no ripples
+    amplitude_nm: np.ndarray
+    lateral_force_max_nN: np.ndarray
+    rippled: np.ndarray
+    Gamma: np.ndarray
+    length_over_sigma: float
+
+
+def line_length_over_sigma(wavelength_over_sigma, minimum=400.0, maximum=6400.0):
+    """A line long enough for ≥ 8 spacings in its steady part (16 λ), in powers of 2 times 400 σ."""
+    need = max(minimum, 16.0 * float(np.nanmax(wavelength_over_sigma)) if np.any(np.isfinite(wavelength_over_sigma)) else minimum)
+    L = minimum
+    while L < need and L < maximum:
+        L *= 2
+    return L
+
+
+def simulate_series(N_nm_s, N0_J_s, k_N_m, sigma_nm, v_um_s, *, pileup="1d", length_over_sigma=400.0,
+                    solver=None) -> SeriesSimulation:
+    """Simulate one line per row (arrays of equal length; σ must be one value), batched with ``vmap``."""
+    solver = rj.SmoothTracker() if solver is None else solver
+    sigma = float(np.asarray(sigma_nm).reshape(-1)[0])
+    n = np.size(v_um_s)
+    length_um = length_over_sigma * sigma * 1e-3
+    layout = rj.layout_for(length_over_sigma, solver)
+    dtype = jnp.result_type(float)
+
+    def col(x):
+        return jnp.broadcast_to(jnp.asarray(x, dtype), (n,))
+
+    N, N0, k, v = col(N_nm_s), col(N0_J_s), col(k_N_m), col(v_um_s)
+    base = rj.make_scene(sigma_nm=sigma, length_um=length_um, pileup=pileup, lateral_force=True)
+    L_nm = length_um * 1e3
+
+    @jax.jit
+    def run(N, N0, k, v):
+        def one(N, N0, k, v):
+            sim = rj.simulate(base.replace(N_nm_s=N, N0_J_s=N0, k_N_m=k, v_um_s=v), solver, layout=layout)
+            obs = rj.observables(sim)
+            s = sim.support_nm
+            steady = (s >= 0.2 * L_nm) & (s <= 0.8 * L_nm)
+            force = jnp.max(jnp.where(steady, sim.lateral_force_nN, -jnp.inf))
+            return obs.wavelength_nm, obs.amplitude_nm, force, obs.rippled, obs.Gamma
+
+        return jax.vmap(one)(N, N0, k, v)
+
+    lam, amp, force, rippled, Gamma = (np.asarray(o) for o in run(N, N0, k, v))
+    return SeriesSimulation(lam.astype(float), amp.astype(float), force.astype(float), rippled.astype(bool),
+                            Gamma.astype(float), float(length_over_sigma))
+
+
+def simulator_check(result, series, *, length_over_sigma=None) -> dict:
+    """Simulate the series at the fit's parameters; χ² and deviations against data and surrogate.
+
+    Uses the optimum's raw parameter values (a degenerate N0/k split changes
+    nothing: the simulator sees only Γ). Returns a JSON-ready dict.
+    """
+    from ._models import LoadSeries, OneLoad
+
+    p = result.raw_values
+    model = OneLoad() if result.model == "one_load" else LoadSeries(offset="F_0_nN" in result.names)
+    N, N0, k, sigma = (np.asarray(x) for x in model.row_parameters(p, jnp.asarray(series.F_N_nN), jnp.asarray(series.v_um_s)))
+    lam_model = result.rows["wavelength_model_nm"] / p["sigma_nm"]
+    if length_over_sigma is None:
+        length_over_sigma = line_length_over_sigma(np.where(result.rows["rippled_model"], lam_model, np.nan))
+    sim = simulate_series(N, N0, k, sigma, series.v_um_s, pileup=result.pileup, length_over_sigma=length_over_sigma)
+    out = {"length_over_sigma": sim.length_over_sigma, "rows": []}
+    chi2, n = 0.0, 0
+    worst = {"wavelength": 0.0, "amplitude": 0.0, "lateral_force_max": 0.0}
+    for i in range(series.n_rows):
+        row = {"F_N_nN": float(series.F_N_nN[i]), "v_um_s": float(series.v_um_s[i]),
+               "rippled_simulated": bool(sim.rippled[i]), "rippled_data": bool(series.rippled[i])}
+        for key, data, err, has, simulated, model_value in (
+            ("wavelength", series.wavelength_nm, series.wavelength_err_nm, series.rippled, sim.wavelength_nm,
+             result.rows["wavelength_model_nm"]),
+            ("amplitude", series.amplitude_nm, series.amplitude_err_nm, series.has_amplitude, sim.amplitude_nm,
+             result.rows["amplitude_model_nm"]),
+            ("lateral_force_max", series.lateral_force_max_nN, series.lateral_force_max_err_nN, series.has_force,
+             sim.lateral_force_max_nN, result.rows["lateral_force_max_model_nN"]),
+        ):
+            unit = "nN" if key == "lateral_force_max" else "nm"
+            value = float(simulated[i])
+            row[f"{key}_simulated_{unit}"] = value if math.isfinite(value) else None
+            if has[i] and sim.rippled[i] and math.isfinite(value):
+                chi2 += ((value - data[i]) / err[i]) ** 2
+                n += 1
+                dev = (value - model_value[i]) / value
+                row[f"{key}_surrogate_minus_simulated_rel"] = dev
+                worst[key] = max(worst[key], abs(dev))
+        out["rows"].append(row)
+    out["chi2_simulated"] = chi2
+    out["n_values"] = n
+    out["regime_mismatches"] = int(np.sum(sim.rippled != series.rippled))
+    out["max_relative_deviation_surrogate_vs_simulator"] = worst
+    return out
