@@ -34,6 +34,7 @@ jax.config.update("jax_enable_x64", True)
 
 import numpy as np  # noqa: E402
 
+import rippljax as rj  # noqa: E402
 from rippljax import _master as m  # noqa: E402
 
 HERE = pathlib.Path(__file__).resolve().parent
@@ -83,7 +84,7 @@ def build(pileup, n_nodes):
     lo, hi = BRACKETS[pileup]
     onsets = {}
     for L in (200.0, 400.0, 800.0):
-        onsets[L] = m.critical_gamma(pileup, lo, hi, length_over_sigma=L, tol=1e-4)
+        onsets[L] = rj.critical_gamma(rj.make_scene(pileup=pileup), length_over_sigma=L, rtol=2e-4, bracket=(lo, hi))
         log(f"{pileup}: Gamma_c bracket at L = {L:.0f} sigma: {onsets[L]}")
     Gamma_c = onsets[400.0][1]
     start = Gamma_c + START_OFFSET

@@ -7,8 +7,22 @@ from ._scene import Outputs, Scene, figure_3, make_scene, validate_scene
 from ._simulate import Simulation, simulate
 from ._solver import QuasistaticTracker, SmoothTracker, Layout, layout_for, SOLVERS
 from ._master import MasterCurves, master_curves
+from ._sweep import SweepResult, sweep
+from ._regimes import CriticalValue, RegimeBounds, classify, critical_gamma, critical_value, criterion_gamma, regime_bounds
+from ._sensitivity import Elasticities, elasticities
 
 __all__ = [
+    "CriticalValue",
+    "Elasticities",
+    "RegimeBounds",
+    "SweepResult",
+    "classify",
+    "critical_gamma",
+    "critical_value",
+    "criterion_gamma",
+    "elasticities",
+    "regime_bounds",
+    "sweep",
     "MasterCurves",
     "master_curves",
     "Layout",

@@ -188,7 +188,7 @@ def _regimes(args):
         "definitions": {
             "Gamma_c": f"smallest Γ with >= 2 slips in the steady part of a {_regimes.REGIME_LINE:g}σ line",
             "Gamma_b": "ripples -> bumps: λ equals one stick trace's width (|S| > 1 % of its peak)",
-            "Gamma_u": "permanent stick, infinite line: λ^(-1/2) extrapolated to zero from lines of "
+            "Gamma_u": "permanent stick, infinite line: pole of λ = C(Γ_u − Γ)^-p fitted to lines of up to "
                        f"{_regimes.UPPER_EDGE_LINE:g}σ near the edge",
         },
     }

@@ -116,26 +116,6 @@ def tabulate(Gammas, pileup="1d", length_over_sigma=200.0, solver=None) -> dict:
     }
 
 
-def critical_gamma(pileup="1d", lo=0.3, hi=1.2, *, length_over_sigma=400.0, tol=1e-4, points=7, solver=None):
-    """The lowest Γ at which a line of ``length_over_sigma`` is ``rippled``, by bisection.
-
-    Each round simulates ``points`` Γ inside the bracket at once (one ``vmap``)
-    and keeps the sub-interval where ``rippled`` switches from False to True,
-    until the bracket is narrower than ``tol``. Raises ValueError if the ends do
-    not bracket the switch. Returns (Γ_lo, Γ_hi), the final bracket.
-    """
-    ends = tabulate([lo, hi], pileup, length_over_sigma, solver)["rippled"]
-    if ends[0] or not ends[1]:
-        raise ValueError(f"critical_gamma: [{lo}, {hi}] does not bracket the onset of ripples ({ends.tolist()})")
-    while hi - lo > tol:
-        grid = np.linspace(lo, hi, points + 2)
-        rippled = tabulate(grid[1:-1], pileup, length_over_sigma, solver)["rippled"]
-        flags = np.concatenate([[False], rippled, [True]])
-        first = int(np.argmax(flags))  # first rippled point; the one before it is not
-        lo, hi = grid[first - 1], grid[first]
-    return float(lo), float(hi)
-
-
 # --------------------------------------------------------------------------- splines
 def cubic_spline_coefficients(x, y):
     """C² cubic spline through (x, y), not-a-knot ends; returns (n-1, 4) coefficients per interval.
@@ -339,7 +319,6 @@ __all__ = [
     "CURVES",
     "MasterCurves",
     "Prediction",
-    "critical_gamma",
     "cubic_spline_coefficients",
     "from_table",
     "master_curves",

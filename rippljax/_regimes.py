@@ -16,8 +16,8 @@ paper's figures 3(b), 4(a): both follow the load), N_c = N·Γ_c/Γ.
 - Γ_b: ripples become separate bumps when λ exceeds the width of one stick
   trace (the kernel's support above 1 % of its peak; 9.6σ for α = 1/2).
 - Γ_u: above it the tip never slips (permanent stick). λ diverges roughly as
-  (Γ_u − Γ)^−2 (DESIGN.md section 3), so Γ_u is where λ^−1/2, measured on
-  long lines close to the edge, extrapolates to zero. A finite line shows the
+  (Γ_u − Γ)^−2 (DESIGN.md section 3); Γ_u is the pole of λ = C (Γ_u − Γ)^−p
+  (p free, about 2.2) fitted to λ measured on long lines close to the edge. A finite line shows the
   edge lower (where λ exceeds the line); Γ_u here is the infinite-line value.
 """
 
@@ -147,10 +147,26 @@ class RegimeBounds(NamedTuple):
     trace_width_over_sigma: float
 
 
+def _power_law_edge(G, lam):
+    """Γ_u of λ = C (Γ_u − Γ)^−p, fitted in log space (p free): least squares over a Γ_u scan."""
+    y = np.log(lam)
+
+    def residual(edge):
+        X = np.stack([np.ones_like(G), np.log(edge - G)], axis=1)
+        coef, res, *_ = np.linalg.lstsq(X, y, rcond=None)
+        return float(np.sum((X @ coef - y) ** 2))
+
+    lo, hi = G.max() + 1e-4, G.max() + 1.5
+    for _ in range(4):  # scan, then zoom around the best
+        edges = np.linspace(lo, hi, 201)
+        best = int(np.argmin([residual(e) for e in edges]))
+        lo, hi = edges[max(best - 2, 0)], edges[min(best + 2, 200)]
+    return float(edges[best])
+
+
 def _upper_edge(scene, Gamma_c, solver, progress):
-    """Γ_u from λ^−1/2 → 0, and the (Γ, λ/σ) samples for Γ_b."""
-    L = UPPER_EDGE_LINE
-    # a coarse ladder above Γ_c; the runs with enough steady slips measure λ
+    """Γ_u where λ diverges, and the (Γ, λ/σ) samples used for Γ_b."""
+    # a coarse ladder above Γ_c; the runs with enough slips measure λ
     Gamma = Gamma_c * np.geomspace(1.05, 3.6, 10)
     r = _rippled(scene, Gamma, LADDER_LINE, solver, progress)
     good = r["rippled"] & (r["n_slips"] >= 6)
@@ -158,26 +174,16 @@ def _upper_edge(scene, Gamma_c, solver, progress):
         raise ValueError("Gamma: too few rippled runs to locate the permanent-stick edge")
     G, lam = Gamma[good], r["wavelength_over_sigma"][good]
     samples = (G, lam)
-    # refine towards the edge: three runs between the last good point and the extrapolated edge
-    for _ in range(2):
-        y = lam ** -0.5
-        slope, intercept = np.polyfit(G[-3:], y[-3:], 1)
-        edge = -intercept / slope
-        closer = G[-1] + (edge - G[-1]) * np.array([0.35, 0.55, 0.7])
-        r = _rippled(scene, closer, L, solver, progress)
-        ok = r["rippled"] & (r["n_slips"] >= 6)
-        if not ok.any():
-            break
-        G = np.concatenate([G, closer[ok]])
-        lam = np.concatenate([lam, r["wavelength_over_sigma"][ok]])
-    y = lam ** -0.5
-    near = np.polyfit(G[-3:], y[-3:], 1)
-    wide = np.polyfit(G[-5:], y[-5:], 2)
-    edge_linear = -near[1] / near[0]
-    roots = np.roots(wide)
-    roots = roots[np.isreal(roots)].real
-    edge_quadratic = roots[np.argmin(np.abs(roots - edge_linear))] if roots.size else edge_linear
-    return 0.5 * (edge_linear + edge_quadratic), 0.5 * abs(edge_linear - edge_quadratic), samples
+    # three long lines between the last good point and the edge that λ^−1/2 points to
+    slope, intercept = np.polyfit(G[-3:], lam[-3:] ** -0.5, 1)
+    closer = G[-1] + (-intercept / slope - G[-1]) * np.array([0.3, 0.5, 0.65])
+    r = _rippled(scene, closer, UPPER_EDGE_LINE, solver, progress)
+    ok = r["rippled"] & (r["n_slips"] >= 6)
+    G = np.concatenate([G, closer[ok]])
+    lam = np.concatenate([lam, r["wavelength_over_sigma"][ok]])
+    edge_wide = _power_law_edge(G[-5:], lam[-5:])
+    edge_near = _power_law_edge(G[-4:], lam[-4:])
+    return 0.5 * (edge_wide + edge_near), 0.5 * abs(edge_wide - edge_near), samples
 
 
 def regime_bounds(scene: Scene, *, solver=None, rtol: float = 2e-3, progress=False) -> RegimeBounds:

@@ -62,7 +62,9 @@ def test_interpolation_against_direct_simulation_off_grid():
 
 def test_gamma_c_against_a_bisection():
     c = rj.master_curves("1d")
-    lo, hi = _master.critical_gamma("1d", c.Gamma_c - 0.01, c.Gamma_c + 0.01, length_over_sigma=400.0, tol=2e-3)
+    lo, hi = rj.critical_gamma(
+        rj.make_scene(pileup="1d"), length_over_sigma=400.0, rtol=4e-3, bracket=(c.Gamma_c - 0.01, c.Gamma_c + 0.01)
+    )
     assert lo - 1e-3 <= c.Gamma_c <= hi + 1e-3
     # the paper's criterion Γ > 1/1.406 is the analytic estimate; the simulated onset is lower (DESIGN.md section 3)
     assert c.Gamma_c < 1 / rj.kernel_curvature_at_centre(0.5)
