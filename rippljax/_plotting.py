@@ -79,3 +79,38 @@ def plot_sweeps(panels, path) -> None:
         ax.legend(handles=handles, fontsize=7, loc="upper center")
     fig.savefig(path, dpi=120)
     plt.close(fig)
+
+
+def plot_master_curves(tables, path) -> None:
+    """λ/σ = f(Γ) and A·v/(Nσ) = g(Γ) (with h_max·v/(Nσ)) per pile-up law, table nodes and spline.
+
+    tables: ``{label: (columns, curves)}`` with the CSV columns of
+    ``rippljax._master.read_table`` and the matching :class:`rippljax.MasterCurves`.
+    """
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, (top, bottom) = plt.subplots(2, 1, figsize=(6.5, 7.0), sharex=True, constrained_layout=True)
+    for i, (label, (columns, curves)) in enumerate(tables.items()):
+        color = f"C{i}"
+        G = np.linspace(curves.Gamma_min, curves.Gamma_max, 400)
+        top.semilogy(columns["Gamma"], columns["wavelength_over_sigma"], "o", ms=2.5, color=color)
+        top.semilogy(G, np.asarray(curves.wavelength_over_sigma(G)), "-", lw=1.0, color=color,
+                     label=f"{label} (α = {curves.alpha:.4f}), Γ_c = {curves.Gamma_c:.4f}")
+        bottom.semilogy(columns["Gamma"], columns["amplitude_v_over_N_sigma"], "o", ms=2.5, color=color)
+        bottom.semilogy(G, np.asarray(curves.amplitude_v_over_N_sigma(G)), "-", lw=1.0, color=color,
+                        label=f"{label}: corrugation/2")
+        bottom.plot(G, np.asarray(curves.max_height_v_over_N_sigma(G)), "--", lw=1.0, color=color,
+                    label=f"{label}: max height")
+        for ax in (top, bottom):
+            ax.axvline(curves.Gamma_c, color=color, lw=0.6, ls=":")
+    top.set_ylabel("λ/σ")
+    bottom.set_ylabel("A·v/(Nσ), h_max·v/(Nσ)")
+    bottom.set_xlabel("Γ = N0/(kσv)")
+    top.legend(fontsize=8)
+    bottom.legend(fontsize=7, ncol=2)
+    top.set_title("master curves (simulator; points: table, lines: spline; dotted: Γ_c)", fontsize=9)
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
