@@ -288,3 +288,91 @@ def test_vendor_file_without_afmreader_says_how_to_install(tmp_path, capsys, mon
     assert main(["measure", str(path)]) == 2
     err = capsys.readouterr().err
     assert str(path) in err and 'pip install "rippljax[afm]"' in err
+
+
+# ---------------------------------------------------------------- fit-profile: the simulator fitted to measured lines
+
+FIT_TRUTH = dict(N_nm_s=130.0, N0_J_s=0.8e-12)  # with k = 2 N/m, sigma = 50 nm, v = 10 µm/s: Gamma = 0.8
+
+
+@pytest.fixture(scope="module")
+def fit_file(rj, tmp_path_factory):
+    """A SYNTHETIC .gwy image of a line simulated at FIT_TRUTH: per-line shifts, tilt, offsets, 0.15 nm noise."""
+    sim = rj.simulate(rj.make_scene(**FIT_TRUTH))
+    image, pixel, spacing = afm.image_from_line(
+        np.asarray(sim.x_nm, float), np.asarray(sim.height_nm, float), length_nm=LENGTH_NM, n_pixels=512,
+        n_lines=24, shift_nm=300.0, tilt_nm_per_um=(3.0, -1.5), offset_nm=4.0, noise_nm=0.15, seed=11)
+    path = tmp_path_factory.mktemp("fit") / "fit_me.gwy"
+    afm.write_gwy(path, {"Height": image}, pixel, spacing)
+    return path
+
+
+def fit_json(capsys, *args):
+    code = main(["fit-profile", *map(str, args), "--json"])
+    captured = capsys.readouterr()
+    assert code == 0, captured.err
+    return json.loads(captured.out)
+
+
+def test_fit_profile_recovers_N_and_N0_with_k_and_sigma_fixed(fit_file, capsys, tmp_path):
+    png = tmp_path / "fit.png"
+    out = fit_json(capsys, fit_file, "--v", 10, "--fix", "k=2", "--fix", "sigma=50", "--plot", png)
+    for key in ("N_nm_s", "N0_J_s", "N0_over_k", "sigma_nm", "Gamma", "k_N_m"):
+        assert {"value", "err"} <= set(out[key]), key
+    assert out["sigma_nm"] == {"value": 50.0, "err": 0.0, "fixed": True}
+    assert out["identifiable"]["N0_J_s"] and out["identifiable"]["N_nm_s"] and out["identifiable"]["N0_over_k"]
+    N, N0 = out["N_nm_s"], out["N0_J_s"]
+    # measured on this image: N -0.02 %, N0 +0.006 % (chi2 24.6 for 24 dof); the assertion allows 1.5 % and 0.5 %
+    assert N["value"] == pytest.approx(FIT_TRUTH["N_nm_s"], rel=0.015)
+    assert N0["value"] == pytest.approx(FIT_TRUTH["N0_J_s"], rel=0.005)
+    assert out["Gamma"]["value"] == pytest.approx(0.8, rel=0.005)
+    assert out["N0_over_k"]["value"] == pytest.approx(N0["value"] / 2.0, rel=1e-9)
+    # 1-sigma errors: positive, small, and the truth within a few of them plus a 0.5 % model bias
+    assert 0 < N["err"] < 0.01 * N["value"] and 0 < N0["err"] < 0.005 * N0["value"]
+    assert abs(N["value"] - FIT_TRUTH["N_nm_s"]) < 4 * N["err"] + 0.005 * FIT_TRUTH["N_nm_s"]
+    # the fitted simulation reproduces the measurement, and its FD Jacobian is converged in the step
+    assert out["model"]["wavelength_nm"] == pytest.approx(out["measured"]["wavelength_nm"], rel=0.003)
+    assert out["jacobian_check"]["max_relative_change_at_half_step"] < 0.05  # 0.015 measured
+    assert out["chi2"] / out["dof"] < 10
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert main(["fit-profile", str(fit_file), "--v", "10", "--fix", "k=2", "--plot", str(png)]) == 2
+    assert "--force" in capsys.readouterr().err
+
+
+def test_fit_profile_without_k_reports_only_N0_over_k(fit_file, capsys):
+    out = fit_json(capsys, fit_file, "--v", 10, "--fix", "sigma_nm=50")
+    ident = out["identifiable"]
+    assert ident["N0_J_s"] is False and ident["k_N_m"] is False and ident["N0_over_k"] is True
+    assert out["N0_J_s"]["value"] is None and out["k_N_m"]["value"] is None
+    assert out["N0_over_k"]["value"] == pytest.approx(FIT_TRUTH["N0_J_s"] / 2.0, rel=0.005)
+    assert out["N_nm_s"]["value"] == pytest.approx(FIT_TRUTH["N_nm_s"], rel=0.015)
+
+
+@pytest.mark.parametrize("args, message", [
+    (["--v", "10", "--fix", "q=2"], "unknown parameter 'q'"),
+    (["--v", "10", "--fix", "k=abc"], "k: expected a number"),
+    (["--v", "10", "--fix", "k=-1"], "must be a positive finite number"),
+    (["--v", "10", "--fix", "k2"], "expected NAME=VALUE"),
+    (["--v", "10", "--fix", "k=2", "--fix", "k_N_m=3"], "k_N_m given twice"),
+    (["--v", "0"], "--v"),
+    ([], "--v"),
+])
+def test_fit_profile_bad_flags_exit_2(fit_file, capsys, args, message):
+    with pytest.raises(SystemExit) as info:  # argparse errors exit from the parser
+        code = main(["fit-profile", str(fit_file), *args])
+        raise SystemExit(code)
+    assert info.value.code == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and message in err, err
+
+
+def test_fit_profile_bad_file_and_no_ripples(tmp_path, capsys):
+    bad = tmp_path / "broken.gwy"
+    bad.write_bytes(b"GWYPnot really")
+    assert main(["fit-profile", str(bad), "--v", "10", "--fix", "k=2"]) == 2
+    err = capsys.readouterr().err
+    assert str(bad) in err and err.count("\n") == 1
+    flat = tmp_path / "flat.gwy"
+    afm.write_gwy(flat, {"Height": np.random.default_rng(0).normal(0, 0.1, (8, 256))}, 20.0)
+    assert main(["fit-profile", str(flat), "--v", "10", "--fix", "k=2"]) == 2
+    assert "no ripples" in capsys.readouterr().err

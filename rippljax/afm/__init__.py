@@ -7,6 +7,7 @@ line: ``rippljax measure``.
 """
 
 from ._errors import AfmFileError
+from ._fit_profile import ProfileFit, fit_profile
 from ._gwy import list_channels, read_gwy, write_gwy
 from ._level import STEADY_TRIM, level, line_level, plane_level, steady_columns
 from ._measure import ImageMeasurement, LineMeasurement, measure_image, measure_line
@@ -21,12 +22,14 @@ from ._wavelength import autocorrelation, line_wavelength, tapered_spectrum
 __all__ = [
     "AfmFileError",
     "ImageMeasurement",
+    "ProfileFit",
     "LineMeasurement",
     "STEADY_TRIM",
     "SUFFIXES",
     "Topography",
     "autocorrelation",
     "image_from_line",
+    "fit_profile",
     "level",
     "line_level",
     "line_wavelength",

@@ -72,3 +72,63 @@ def plot_measurement(m: ImageMeasurement, path, title: str = "") -> None:
     fig.savefig(path, dpi=120)
     plt.close(fig)
 
+
+
+def aligned_model_line(fit, x_meas_nm):
+    """The fitted simulated line sampled at the measured pixels, levelled the same way and shifted (within
+    one wavelength, by the maximum of the cross-correlation over the steady part) onto the measured median
+    line. The fit itself is phase-free; the shift is for the eye only."""
+    from ._level import line_level, steady_columns
+
+    d = fit.data
+    x_sim, h_sim = fit.model.profile(fit.raw_values)
+    steady = steady_columns(x_meas_nm.size, d.trim)
+    lam = d.wavelength_nm
+    shifts = np.linspace(-lam, lam, 241)
+    y = d.median_line[steady] - d.median_line[steady].mean()
+    best, score = 0.0, -np.inf
+    for s in shifts:
+        model = np.interp(x_meas_nm + s, x_sim, h_sim)
+        model = line_level(model[None, :], d.degree, steady)[0]
+        c = float(np.dot(model[steady] - model[steady].mean(), y))
+        if c > score:
+            best, score = s, c
+    model = line_level(np.interp(x_meas_nm + best, x_sim, h_sim)[None, :], d.degree, steady)[0]
+    return model, best
+
+
+def plot_profile_fit(fit, path, title: str = "") -> None:
+    """``rippljax fit-profile --plot``: measured median line with the fitted simulation over it, and the height
+    distribution (measured mean ± its standard error over lines, model)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    d = fit.data
+    x = np.arange(d.median_line.size) * d.pixel_nm
+    model, shift = aligned_model_line(fit, x)
+    fig, axes = plt.subplots(2, 1, figsize=(7.5, 6.2), constrained_layout=True)
+    ax = axes[0]
+    lo, hi = d.trim * d.line_length_nm, (1 - d.trim) * d.line_length_nm
+    ax.axvspan(lo / 1e3, hi / 1e3, color="0.92", zorder=0, label="steady part")
+    ax.plot(x / 1e3, d.median_line, color="k", lw=0.8, label="measured (median-A line, levelled)")
+    ax.plot(x / 1e3, model, color="r", lw=1.0, alpha=0.8, label=f"fitted simulation (shifted {shift:+.0f} nm)")
+    ax.set_xlabel("position along the line x (µm)")
+    ax.set_ylabel("height (nm)")
+    ax.legend(loc="upper right", fontsize=7)
+    v = fit.values
+    text = ", ".join(f"{n} = {v[n]:.4g}" for n in ("N_nm_s", "N0_J_s", "k_N_m", "sigma_nm") if v[n] is not None)
+    ax.set_title(f"{title}\n{text}; Γ = {fit.derived['Gamma'][0]:.4g}".strip(), fontsize=9)
+    ax = axes[1]
+    levels = d.levels_nm
+    err = d.stats[:, 1:].std(axis=0, ddof=1) / np.sqrt(d.n_lines) if d.n_lines > 1 else np.zeros(levels.size)
+    ax.errorbar(levels, d.mean[1:], yerr=err, fmt="ko", ms=3, label=f"measured, mean over {d.n_lines} lines")
+    ax.plot(levels, fit.model_stats[1:], "r-", label="simulated (pixel noise added)")
+    ax.set_xlabel("height (nm)")
+    ax.set_ylabel("fraction of pixels at or below")
+    ax.set_title(f"height distribution over whole periods of the steady part; λ measured {d.wavelength_nm:.2f} nm, "
+                 f"model {fit.model_stats[0]:.2f} nm", fontsize=9)
+    ax.legend(loc="upper left", fontsize=7)
+    fig.savefig(path, dpi=120)
+    plt.close(fig)

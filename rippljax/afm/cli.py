@@ -1,4 +1,5 @@
-"""``rippljax measure``: λ and A of AFM topography files, as JSON, a fit-input CSV row, or a plot.
+"""``rippljax measure`` (λ and A of AFM topography files, as JSON, a fit-input CSV row, or a plot) and
+``rippljax fit-profile`` (the simulator fitted to the measured lines; see :mod:`._fit_profile`).
 
 Registered in :data:`rippljax.cli.SUBCOMMAND_MODULES`. Module-level imports
 stay light (stdlib only); NumPy and the readers load inside :func:`run`.
@@ -20,30 +21,14 @@ OPTIONAL = ("lateral_force_max_nN",)
 CONDITIONS_FILE = "conditions.csv"
 
 
-def add_parser(subparsers) -> None:
+def _add_measure_parser(subparsers) -> None:
     p = subparsers.add_parser(
         "measure", help="measure ripple wavelength and amplitude of AFM topography (a file or a directory)",
         description="Read a topography file (.gwy, text/CSV, .npy/.npz; .spm/.ibw/.jpk with the 'afm' extra), "
                     "level it line by line and measure lambda and A with the simulator's definitions. "
                     "A directory gives one CSV row per file in the fitting layer's schema.")
     p.add_argument("path", metavar="FILE|DIR", help="topography file, or a directory of them")
-    p.add_argument("--channel", metavar="NAME|INDEX", default=None,
-                   help="channel title or id (.gwy), array name (.npz), channel name (vendor files) "
-                        "[the first height channel]")
-    p.add_argument("--axis", choices=["x", "y"], default="x",
-                   help="fast-scan axis = ripple axis: lines run along x (rows) or y (columns) [x]")
-    p.add_argument("--pixel-nm", type=float, default=None, metavar="NM",
-                   help="pixel size along the lines (nm), for files without units (.npy, bare text)")
-    p.add_argument("--height-unit", choices=["nm", "um", "m", "pm", "angstrom"], default=None,
-                   help="unit of the heights in files without units [nm]")
-    level = p.add_mutually_exclusive_group()
-    level.add_argument("--line-degree", type=int, default=1, metavar="D",
-                       help="per-line polynomial levelling degree, fitted over the steady part [1]")
-    level.add_argument("--no-line-level", action="store_true", help="no per-line levelling")
-    p.add_argument("--plane", action="store_true", help="subtract the image's least-squares plane first")
-    p.add_argument("--trim", type=float, default=0.2, metavar="FRACTION",
-                   help="fraction of each line dropped at each end; the rest is the steady part [0.2]; "
-                        "0 measures whole lines")
+    _add_input_flags(p)
     out = p.add_mutually_exclusive_group()
     out.add_argument("--json", action="store_true", help="print the measurement as one JSON object")
     out.add_argument("--csv-row", metavar="F_N_nN=...,v_um_s=...", default=None,
@@ -57,6 +42,72 @@ def add_parser(subparsers) -> None:
                    help="directory mode: regex on file names with groups (?P<F_N_nN>...) and (?P<v_um_s>...)")
     p.add_argument("--output", metavar="FILE.csv", default=None, help="directory mode: write the CSV here [stdout]")
     p.add_argument("--force", action="store_true", help="overwrite existing --plot/--output files")
+
+
+def _add_input_flags(p, *, no_line_level=True) -> None:
+    p.add_argument("--channel", metavar="NAME|INDEX", default=None,
+                   help="channel title or id (.gwy), array name (.npz), channel name (vendor files) "
+                        "[the first height channel]")
+    p.add_argument("--axis", choices=["x", "y"], default="x",
+                   help="fast-scan axis = ripple axis: lines run along x (rows) or y (columns) [x]")
+    p.add_argument("--pixel-nm", type=float, default=None, metavar="NM",
+                   help="pixel size along the lines (nm), for files without units (.npy, bare text)")
+    p.add_argument("--height-unit", choices=["nm", "um", "m", "pm", "angstrom"], default=None,
+                   help="unit of the heights in files without units [nm]")
+    level = p.add_mutually_exclusive_group()
+    level.add_argument("--line-degree", type=int, default=1, metavar="D",
+                       help="per-line polynomial levelling degree, fitted over the steady part [1]")
+    if no_line_level:
+        level.add_argument("--no-line-level", action="store_true", help="no per-line levelling")
+    p.add_argument("--plane", action="store_true", help="subtract the image's least-squares plane first")
+    p.add_argument("--trim", type=float, default=0.2, metavar="FRACTION",
+                   help="fraction of each line dropped at each end; the rest is the steady part [0.2]; "
+                        "0 measures whole lines")
+
+
+def _fix_pair(text):
+    """'k=2' -> ('k_N_m', 2.0); names as ``rippljax fit --fix`` spells them (k, sigma, N, N0 or the full names)."""
+    from ._fit_profile import canonical
+
+    name, sep, value = text.partition("=")
+    if not sep or not name.strip():
+        raise argparse.ArgumentTypeError(f"--fix: expected NAME=VALUE (e.g. k=2 or sigma_nm=50), got {text!r}")
+    try:
+        full = canonical(name)
+    except ValueError as error:
+        raise argparse.ArgumentTypeError(str(error)) from None
+    try:
+        number = float(value)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"--fix: {name.strip()}: expected a number, got {value!r}") from None
+    if not math.isfinite(number) or number <= 0:
+        raise argparse.ArgumentTypeError(f"--fix: {name.strip()}: must be a positive finite number, got {value!r}")
+    return full, number
+
+
+def _add_fit_profile_parser(subparsers) -> None:
+    p = subparsers.add_parser(
+        "fit-profile", help="fit the simulator itself to measured ripple lines (N, N0/k, sigma, Gamma with errors)",
+        description="Read and level a topography file like 'rippljax measure', then fit the simulator "
+                    "(rippljax.simulate) to the rippled lines: their mean wavelength and the quantiles of their "
+                    "levelled steady-part heights (phase-free), starting from lambda and A inverted through the "
+                    "master curves, Levenberg-Marquardt in ln p on a finite-difference Jacobian. Without k "
+                    "fixed only N0/k is determined.")
+    p.add_argument("path", metavar="FILE", help="topography file (.gwy, text/CSV, .npy/.npz, vendor files)")
+    p.add_argument("--v", type=float, required=True, metavar="UM_S", help="scan velocity v (µm/s) of the file")
+    p.add_argument("--fix", action="append", type=_fix_pair, default=[], metavar="NAME=VALUE",
+                   help="hold a parameter at a value in its unit: k=2 (N/m), sigma=50 (nm), N=100 (nm/s), "
+                        "N0=6e-13 (J/s); full names k_N_m, sigma_nm, N_nm_s, N0_J_s too")
+    p.add_argument("--pileup", choices=["1d", "3d"], default="1d", help="pile-up law of the model [1d]")
+    _add_input_flags(p, no_line_level=False)
+    p.add_argument("--json", action="store_true", help="print the result as one JSON object")
+    p.add_argument("--plot", metavar="FILE.png", help="write measured and fitted profiles and height quantiles")
+    p.add_argument("--force", action="store_true", help="overwrite an existing --plot file")
+
+
+def add_parser(subparsers) -> None:
+    _add_measure_parser(subparsers)
+    _add_fit_profile_parser(subparsers)
 
 
 def _input_error():
@@ -137,7 +188,7 @@ def _check_flags(args):
         raise InputError(f"--pixel-nm: must be a positive number of nm, got {args.pixel_nm}")
     if not (math.isfinite(args.trim) and 0 <= args.trim < 0.5):
         raise InputError(f"--trim: the fraction dropped at each end must be in [0, 0.5), got {args.trim}")
-    if not args.no_line_level and not 0 <= args.line_degree <= 9:
+    if not getattr(args, "no_line_level", False) and not 0 <= args.line_degree <= 9:
         raise InputError(f"--line-degree: must be 0 to 9, got {args.line_degree}")
 
 
@@ -263,11 +314,67 @@ def _measure_directory(args):
     return 0
 
 
+def _fit_profile(args):
+    import json
+
+    from rippljax.cli import _check_output_path
+
+    from ._fit_profile import fit_profile
+    from ._measure import measure_image
+    from ._read import read_topography
+
+    InputError = _input_error()
+    if not (math.isfinite(args.v) and args.v > 0):
+        raise InputError(f"--v: the scan velocity must be a positive number of µm/s, got {args.v}")
+    _check_output_path("--plot", args.plot, args.force)
+    if os.path.isdir(args.path):
+        raise InputError(f"{args.path}: is a directory; fit-profile fits one file")
+    fixes = {}
+    for name, value in args.fix:
+        if name in fixes:
+            raise InputError(f"--fix: {name} given twice")
+        fixes[name] = value
+    topo = read_topography(args.path, channel=args.channel, pixel_nm=args.pixel_nm, height_unit=args.height_unit)
+    m = measure_image(topo, axis=args.axis, degree=args.line_degree, plane=args.plane, trim=args.trim)
+    try:
+        result = fit_profile(m, v_um_s=args.v, fix=fixes, pileup=args.pileup, degree=args.line_degree,
+                             source=str(args.path))
+    except ValueError as error:
+        raise InputError(str(error)) from None
+    if args.plot:
+        from ._plot import plot_profile_fit
+
+        plot_profile_fit(result, args.plot, title=os.path.basename(args.path))
+    out = result.to_json()
+    out.update({"channel": topo.channel, "units": topo.units_note, "axis": args.axis,
+                "levelling": {"line_degree": args.line_degree, "plane": args.plane}})
+    if args.json:
+        print(json.dumps(out))
+        return 0
+    print(f"{args.path}: simulator fit to {out['measured']['n_lines_used']} rippled lines at v = {args.v:g} um/s, "
+          f"pile-up {args.pileup}")
+    for name in ("N_nm_s", "N0_J_s", "k_N_m", "sigma_nm", "N0_over_k", "Gamma"):
+        item = out[name]
+        if item["value"] is None:
+            text = "not identifiable (fix k or N0)"
+        elif item.get("fixed"):
+            text = f"{item['value']:.6g} (fixed)"
+        else:
+            text = f"{item['value']:.6g} ± {item['err']:.2g}" if item["err"] is not None else f"{item['value']:.6g}"
+        print(f"  {name:10s} {text}")
+    print(f"  measured: lambda = {out['measured']['wavelength_nm']:.2f} nm, A = {out['measured']['amplitude_nm']:.4f} nm;"
+          f" model: lambda = {out['model']['wavelength_nm']:.2f} nm, A = {out['model']['amplitude_nm']:.4f} nm;"
+          f" chi2/dof = {out['chi2']:.4g}/{out['dof']}")
+    return 0
+
+
 def run(args: argparse.Namespace) -> int:
     from ._errors import AfmFileError
 
     _check_flags(args)
     try:
+        if args.command == "fit-profile":
+            return _fit_profile(args)
         if args.command == "measure":
             if os.path.isdir(args.path):
                 return _measure_directory(args)
