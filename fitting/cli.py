@@ -12,7 +12,8 @@ import os
 import sys
 
 
-def _fix_pair(text):
+def fix_argument(text):
+    """``--fix NAME=VALUE`` -> (name, positive finite value); shared by ``fit`` and ``fit-profile``."""
     name, sep, value = text.partition("=")
     if not sep or not name.strip():
         raise argparse.ArgumentTypeError(f"--fix: expected NAME=VALUE (e.g. k_N_m=2), got {text!r}")
@@ -34,7 +35,7 @@ def add_parser(subparsers):
                     "[,lateral_force_max_nN,lateral_force_max_err_nN]) with the simulator's master curves.",
     )
     p.add_argument("file", metavar="FILE.csv", help="measurement file")
-    p.add_argument("--fix", action="append", type=_fix_pair, default=[], metavar="NAME=VALUE",
+    p.add_argument("--fix", action="append", type=fix_argument, default=[], metavar="NAME=VALUE",
                    help="hold a parameter at a value in its unit (k_N_m=2, sigma_nm=50, N0_J_s=..., or k=2)")
     p.add_argument("--pileup", choices=["1d", "3d"], default="1d", help="pile-up law of the model [1d]")
     p.add_argument("--offset-load", action="store_true",

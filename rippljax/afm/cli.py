@@ -67,22 +67,15 @@ def _add_input_flags(p, *, no_line_level=True) -> None:
 
 def _fix_pair(text):
     """'k=2' -> ('k_N_m', 2.0); names as ``rippljax fit --fix`` spells them (k, sigma, N, N0 or the full names)."""
+    from fitting.cli import fix_argument
+
     from ._fit_profile import canonical
 
-    name, sep, value = text.partition("=")
-    if not sep or not name.strip():
-        raise argparse.ArgumentTypeError(f"--fix: expected NAME=VALUE (e.g. k=2 or sigma_nm=50), got {text!r}")
+    name, number = fix_argument(text)
     try:
-        full = canonical(name)
+        return canonical(name), number
     except ValueError as error:
         raise argparse.ArgumentTypeError(str(error)) from None
-    try:
-        number = float(value)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"--fix: {name.strip()}: expected a number, got {value!r}") from None
-    if not math.isfinite(number) or number <= 0:
-        raise argparse.ArgumentTypeError(f"--fix: {name.strip()}: must be a positive finite number, got {value!r}")
-    return full, number
 
 
 def _add_fit_profile_parser(subparsers) -> None:
