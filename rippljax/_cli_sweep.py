@@ -9,9 +9,9 @@ from .cli import InputError, _add_scene_flags, _check_output_path, _finite_float
 
 #: --param name -> (Scene field, unit, figure-4 range around figure 3(a) used by ``--param all``)
 SWEEP_PARAMS = {
-    "N": ("N_nm_s", "nm/s", (40.0, 320.0)),
-    "v": ("v_um_s", "µm/s", (2.0, 16.0)),
-    "k": ("k_N_m", "N/m", (0.7, 3.0)),
+    "N": ("N_nm_s", "nm/s", (50.0, 250.0)),
+    "v": ("v_um_s", "µm/s", (4.0, 15.0)),
+    "k": ("k_N_m", "N/m", (0.8, 3.0)),
 }
 
 
