@@ -12,10 +12,18 @@ import jax.numpy as jnp
 
 
 def _locate(values, origin, dx, x):
+    """Cell index and local coordinate of x.
+
+    The index is clipped while still a float and converted afterwards: with
+    ``clip(floor(t).astype(int32))`` XLA:CPU's algebraic simplifier (jax 0.10)
+    miscompiled the solver's step under ``jit`` with traced parameters (Newton
+    roots off by 0.1σ, a forward map that jumped at relative parameter changes
+    of 1e-6; eager and ``--xla_disable_hlo_passes=algsimp`` were right).
+    """
     n = values.shape[0]
     t_full = (x - origin) / dx
-    i = jnp.clip(jnp.floor(t_full).astype(jnp.int32), 0, n - 2)
-    return i, t_full - i
+    cell = jnp.clip(jnp.floor(t_full), 0, n - 2)
+    return cell.astype(jnp.int32), t_full - cell
 
 
 def hermite(values, slopes, origin, dx, x):
