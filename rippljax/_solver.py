@@ -47,6 +47,10 @@ WINDOW_AHEAD = KERNEL_REACH + 1.5
 #: Steps per checkpointed chunk: backprop stores the fields once per chunk and
 #: recomputes the chunk, so gradient memory grows with line/chunk, not line×steps.
 CHUNK = 64
+#: Passes that move the fold point to the fold of the fields at the fold instant.
+FOLD_REFINE = 2
+#: Deposit the pre-fold part of a step at the tip's mean position (two-pass fold test).
+DEPOSIT_MEAN = True
 #: Shortest jump (σ) counted as a slip.
 MIN_SLIP = 1.0
 
@@ -180,6 +184,21 @@ def _fold(Pw, Qw, xa, dx, tip, idx):
     return found, lax.stop_gradient(jnp.where(found, x, end))
 
 
+def _implicit_fold(Pw, Qw, xa, dx, x_hat, found):
+    """x̂ (a zero of φ' found without gradients) with the implicit gradient -∂φ'/φ''.
+
+    φ at the fold is stationary in ξ only for the fields whose fold it is (the
+    step's end prediction); θ also reads φ there with the step's *start* fields,
+    where φ' = O(Δs) ≠ 0, so the fold's own motion with the parameters matters.
+    """
+    x_hat = lax.stop_gradient(x_hat)
+    _, dp, d2p = hermite(Pw, Qw, xa, dx, x_hat)
+    curvature = lax.stop_gradient(d2p)
+    ok = found & (curvature < 0)
+    shift = (dp - lax.stop_gradient(dp)) / jnp.where(ok, curvature, -1.0)
+    return x_hat - jnp.where(ok, shift, 0.0)
+
+
 def _polish_fold(Pw, Qw, xa, dx, x, lo, hi):
     """Newton on φ' = 0 within [lo, hi]; φ* is stationary there, so two steps suffice."""
     x = jnp.clip(x, lo, hi)
@@ -255,29 +274,81 @@ def solve_line(scene: Scene, solver, layout: Layout) -> LineResult:
         Pw, Qw = Gamma * Pw_hat, Gamma * Qw_hat
 
         # 1. the fold of the branch the tip rides (where φ' first turns negative ahead)
-        _, x_fold_now = _fold(sg(Pw), sg(Qw), sg(xa), sg(dx), guess, idx)
+        found_now, x_fold_now = _fold(sg(Pw), sg(Qw), sg(xa), sg(dx), guess, idx)
 
         # 2. the tip's equilibrium at s0 on that branch; if the branch has already
         #    vanished the bracket pins the tip at the fold and step 3 slips at once
         tip_hat = _newton_bracketed(sg(Pw), sg(Qw), sg(xa), sg(dx), sg(s0), guess - 2 * sg(dx), x_fold_now, guess, iters)
         tip = _implicit(Pw, Qw, xa, dx, tip_hat, s0)
-        # the step's prediction: the fields if the tip stayed here all step
-        S1, S2 = kernel_d1_d2(xn - tip, alpha)
-
-        # 3. does the branch vanish within the step? φ at the fold point is linear
-        #    in s at fixed ξ (and stationary in ξ there: envelope theorem)
-        Pe, Qe = Pw + Gamma * ds * S1, Qw + Gamma * ds * S2
-        found, x_fold = _fold(sg(Pe), sg(Qe), sg(xa), sg(dx), tip_hat, idx)
-        phi_start = x_fold + hermite(Pw, Qw, xa, dx, x_fold)[0]
-        phi_end = x_fold + hermite(Pe, Qe, xa, dx, x_fold)[0]
-        fold = found & (phi_end < s1)
         if event:
-            ahead = jnp.maximum(phi_start - s0, 0.0)
-            behind = jnp.maximum(s1 - phi_end, 0.0)
-            theta = jnp.where(fold, ahead / jnp.where(fold, ahead + behind, 1.0), 1.0)
-            theta = jnp.clip(theta, 0.0, 1.0)
+            # A fold the last step's prediction just missed: the branch is gone at s0
+            # and the tip sits at its fold (no root, so no implicit tangent); θ < 0 below
+            # then moves the slip back into the last step, continuously.
+            fold_now = _implicit_fold(Pw, Qw, xa, dx, x_fold_now, found_now)
+            missed = found_now & (sg(x_fold_now + hermite(Pw, Qw, xa, dx, x_fold_now)[0]) < s0)
+            tip = jnp.where(missed, fold_now, tip)
+
+        # 3. does the branch vanish within the step? φ at the fold point is linear in s
+        #    at fixed ξ. The test must use the very fields the step then deposits:
+        #    a test made with other fields (say, the deposit at the tip while the
+        #    deposit goes to the tip's mean position) misses or invents folds near a
+        #    step boundary, and each such slip jumps by a fraction of a step. Those
+        #    jumps, many per 1e-3 change of Γ, made FD disagree with AD by 15-40 %.
+        def fold_test(x_dep):
+            """The fields if the step deposits at x_dep; the fold, whether it falls in the step, θ."""
+            S1, S2 = kernel_d1_d2(xn - x_dep, alpha)
+            Pe, Qe = Pw + Gamma * ds * S1, Qw + Gamma * ds * S2
+            found, x_fold = _fold(sg(Pe), sg(Qe), sg(xa), sg(dx), tip_hat, idx)
+            x_fold = _implicit_fold(Pe, Qe, xa, dx, x_fold, found)
+            fold = found & (x_fold + hermite(Pe, Qe, xa, dx, x_fold)[0] < s1)
+            if not event:
+                return S1, S2, fold, x_fold, jnp.ones((), dtype)
+
+            def theta_at(xf):
+                p_start = xf + hermite(Pw, Qw, xa, dx, xf)[0]
+                p_end = xf + hermite(Pe, Qe, xa, dx, xf)[0]
+                ahead = p_start - s0
+                behind = jnp.maximum(s1 - p_end, 0.0)
+                rate = ahead + behind
+                ok = fold & (rate > 0)
+                th = jnp.where(ok, ahead / jnp.where(ok, rate, 1.0), 1.0)
+                return jnp.clip(th, -1.0, 1.0)
+
+            # θ < 0: the fold was passed just before s0 (see "missed"): the slip moves
+            # back into the last step, with a negative deposit undoing the excess on
+            # the old branch. (θ clipped at 0 pinned such slips to the step boundary,
+            # a kink whose tangent loses the slip's timing.)
+            theta = theta_at(x_fold)
+            for _ in range(FOLD_REFINE):
+                # move the fold point to the fold of the fields at the fold instant,
+                # where φ_θ' = 0: θ is then stationary in it, and a fold instant at
+                # θ → 0 equals the last step's test at θ = 1 (no jump between them)
+                th = sg(theta)
+                xf = _polish_fold(sg(Pw + th * (Pe - Pw)), sg(Qw + th * (Qe - Qw)), sg(xa), sg(dx),
+                                  sg(x_fold), sg(x_fold) - 2 * sg(dx), sg(x_fold) + 2 * sg(dx))
+                x_fold = jnp.where(fold, xf, x_fold)
+                theta = theta_at(x_fold)
+            return S1, S2, fold, x_fold, theta
+
+        S1, S2, fold, x_fold, theta = fold_test(tip)
+        if event and DEPOSIT_MEAN:
+            # Deposit at the tip's mean position over its ride, not its start: near a
+            # fold ξ(s) ~ √(φ* - s) has an unbounded derivative, and a left-point
+            # rule makes the forward map wiggle with each slip's phase in its step
+            # (AD 30 % below FD at Γ = 0.9). The mean ∫(s_end - φ)dξ/Δs is stationary
+            # in both end positions (φ = s there). First pass: the ride from the test
+            # at the tip; second pass: the test redone with the deposit at that mean.
+            s_star = s0 + theta * ds
+            Pl, Ql = Pw + theta * Gamma * ds * S1, Qw + theta * Gamma * ds * S2
+            slope = 1.0 + hermite(Pl, Ql, xa, dx, tip_hat)[1]
+            predicted = tip_hat + ds / jnp.maximum(sg(slope), 1e-6)
+            stay_hat = _newton_bracketed(sg(Pl), sg(Ql), sg(xa), sg(dx), sg(s1), tip_hat, x_fold, predicted, iters)
+            stay = _implicit(Pl, Ql, xa, dx, stay_hat, s1)
+            x_end = jnp.where(fold, x_fold, stay)
+            x_dep = tip + _mean_offset(Pl, Ql, xa, dx, tip, x_end, s0, s_star)
+            S1, S2, fold, x_fold, theta = fold_test(x_dep)
         else:
-            theta = jnp.ones((), dtype)
+            x_dep = tip
         s_star = s0 + theta * ds  # the fold instant (s1 for the quasistatic tracker)
         Pl, Ql = Pw + theta * Gamma * ds * S1, Qw + theta * Gamma * ds * S2
         landing = _landing(Pl, Ql, xa, dx, xn, s_star, x_fold, idx, iters)
@@ -288,16 +359,7 @@ def solve_line(scene: Scene, solver, layout: Layout) -> LineResult:
         stay_hat = _newton_bracketed(sg(Pl), sg(Ql), sg(xa), sg(dx), sg(s1), tip_hat, x_fold, predicted, iters)
         next_guess = jnp.where(fold, sg(landing), stay_hat)
 
-        # 4. deposits: θΔs on the branch the tip rode, the rest at the landing point
-        if event:
-            # Deposit at the tip's mean position over its ride, not its start: near a
-            # fold ξ(s) ~ √(φ* - s) has an unbounded derivative, and a left-point
-            # rule would carry it into the gradient. The mean ∫(s_end - φ)dξ/Δs is
-            # stationary in both end positions (φ = s there), so it does not.
-            stay = _implicit(Pl, Ql, xa, dx, stay_hat, s1)
-            x_end = jnp.where(fold, x_fold, stay)
-            x_dep = tip + _mean_offset(Pl, Ql, xa, dx, tip, x_end, s0, s_star)
-            S1, S2 = kernel_d1_d2(xn - x_dep, alpha)
+        # 4. deposits: θΔs at x_dep (the fields the fold test used), the rest at the landing point
         dW = lax.dynamic_update_slice(carry.dW, Pw_hat + theta * ds * S1, (a,))
         d2W = lax.dynamic_update_slice(carry.d2W, Qw_hat + theta * ds * S2, (a,))
         if event:

@@ -43,16 +43,40 @@ def test_gradients_respect_exact_symmetries(jacobian_at_3a):
     assert abs(dN[0]) < 1e-4 * value[0]
 
 
-@pytest.mark.xfail(
-    reason="issue 2 open: AD of the event tracker along Γ differs from converged FD by 6-40 % (see README)",
-    strict=False,
-)
-def test_gamma_gradient_matches_finite_differences():
-    solver = rj.SmoothTracker()
-    layout = rj.layout_for(200.0, solver)
-    x = jnp.log(jnp.array([100.0, 0.6e-12, 2.0, 10.0, 50.0]))
-    f = lambda x: smooth_observables(x, solver, layout)
-    e = jnp.zeros(5).at[1].set(1.0)
-    fd = [(f(x + h * e) - f(x - h * e)) / (2 * h) for h in (1e-2, 5e-3, 2.5e-3)]
-    np.testing.assert_allclose(fd[1], fd[2], rtol=0.02)  # FD step in its converged range
-    np.testing.assert_allclose(jax.jacfwd(f)(x)[:, 1], fd[1], rtol=0.05)
+# Points of the ripple regime (Γ = N0/(kσv) set through N0) and the FD steps (in ln p).
+# Not yet at Γ >= 1.0: there AD is 6-13 % off FD on dA/dlnΓ (docs/sections/gradients.md).
+GRADIENT_POINTS = {"figure 3(a), Γ = 0.6": 0.6e-12, "Γ = 0.75": 0.75e-12, "Γ = 0.9": 0.9e-12}
+FD_STEPS = (1e-2, 3e-3, 1e-3)
+# A 4 µm line (80σ, about ten slips in its steady part) keeps CI time down; the
+# 10 µm figures are in docs/sections/gradients.md.
+GRADIENT_LINE_UM = 4.0
+
+
+@pytest.mark.parametrize("N0", GRADIENT_POINTS.values(), ids=GRADIENT_POINTS.keys())
+def test_gradients_match_converged_finite_differences(N0):
+    """AD (jacfwd) of smooth λ and A w.r.t. ln N, ln N0, ln k, ln v, ln σ against central FD.
+
+    float64 (the FD quotient needs it). The FD step is shown to be converged:
+    the three steps agree within 2 %; AD must then match within 5 %.
+    """
+    with jax.enable_x64(True):
+        solver = rj.SmoothTracker()
+        layout = rj.layout_for(GRADIENT_LINE_UM * 1e3 / 50.0, solver)
+
+        def f(log_params):
+            p = {name: jnp.exp(value) for name, value in zip(PARAMS, log_params)}
+            obs = rj.observables(rj.simulate(rj.make_scene(length_um=GRADIENT_LINE_UM, **p), solver, layout=layout))
+            return jnp.stack([obs.smooth_wavelength_nm, obs.smooth_amplitude_nm])
+
+        x = jnp.log(jnp.array([100.0, N0, 2.0, 10.0, 50.0], dtype=jnp.float64))
+        fj = jax.jit(f)
+        ad = np.asarray(jax.jit(jax.jacfwd(f))(x))
+        fd = np.array(
+            [[np.asarray(fj(x + h * e) - fj(x - h * e)) / (2 * h) for e in np.eye(5)] for h in FD_STEPS]
+        ).transpose(0, 2, 1)  # [step, observable, parameter]
+    assert np.all(np.isfinite(ad))
+    for k in range(2):  # λ, A; the absolute floor covers dλ/dlnN = 0 exactly
+        floor = 1e-3 * float(np.abs(fd[1, k]).max())
+        for other in (fd[0, k], fd[2, k]):
+            np.testing.assert_allclose(other, fd[1, k], rtol=0.02, atol=floor)  # FD converged
+        np.testing.assert_allclose(ad[k], fd[1, k], rtol=0.05, atol=floor)
