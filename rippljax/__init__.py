@@ -10,8 +10,10 @@ from ._master import MasterCurves, master_curves
 from ._sweep import SweepResult, sweep
 from ._regimes import CriticalValue, RegimeBounds, classify, critical_gamma, critical_value, criterion_gamma, regime_bounds
 from ._sensitivity import Elasticities, elasticities
+from ._dynamic import DynamicTip
 
 __all__ = [
+    "DynamicTip",
     "CriticalValue",
     "Elasticities",
     "RegimeBounds",

@@ -54,6 +54,8 @@ def simulate(scene: Scene, solver=None, *, layout: Layout | None = None) -> Simu
     the length they are fixed at the primal value, and the grid stretches.
     """
     solver = SmoothTracker() if solver is None else solver
+    if hasattr(solver, "simulate"):  # a solver with its own driver (rj.DynamicTip: numeric leaves, not static)
+        return solver.simulate(scene, layout=layout)
     if layout is None:
         layout = layout_for(concrete_length_over_sigma(scene), solver)
     return _simulate(scene, solver, layout)
