@@ -64,7 +64,7 @@ from ._hermite import hermite
 from ._kernel import KERNEL_REACH, kernel_d1_d2
 from ._scene import Scene
 from ._solver import Carry, Layout, layout_for
-from ._taper import steady_taper
+from ._slips import record_slip
 
 #: Grid margin (σ) both sides of the line; must equal the one ``layout_for`` sizes the grid with.
 try:  # robust to the trackers' module renaming its constants
@@ -303,20 +303,7 @@ def solve_dynamic_line(scene: Scene, tip_model: DynamicTip, layout: Layout, reco
             y_a, v_a = y_b, v_b
         speed1 = speeds[-1]
         slip = found
-        old = c.slips
-        steady = slip & (landing >= 0.2 * L) & (landing <= 0.8 * L)
-        w = jnp.where(slip, steady_taper(landing, L), 0.0)
-        slips = old._replace(
-            dW=dW,
-            d2W=d2W,
-            n_slips=old.n_slips + slip.astype(jnp.int32),
-            last_landing=jnp.where(slip, landing, old.last_landing),
-            steady_first=jnp.where(steady & (old.steady_count == 0), landing, old.steady_first),
-            steady_last=jnp.where(steady, landing, old.steady_last),
-            steady_count=old.steady_count + steady.astype(jnp.int32),
-            taper_sum=old.taper_sum + w,
-            taper_spacing_sum=old.taper_spacing_sum + w * (landing - old.last_landing),
-        )
+        slips = record_slip(c.slips._replace(dW=dW, d2W=d2W), slip, landing, L)
         new = DynamicCarry(
             slips=slips,
             tip=tip1,
@@ -384,25 +371,7 @@ def _vector_field_inertial(t, y, args):
 
 @functools.partial(jax.jit, static_argnames=("layout",))
 def _simulate_dynamic(scene: Scene, tip_model: DynamicTip, layout: Layout):
-    from ._simulate import Simulation
+    from ._simulate import simulation_from_line
 
     raw = solve_dynamic_line(scene, tip_model, layout)
-    sigma = scene.sigma_nm
-    tip_nm = support_nm = time_s = force = None
-    if raw.tip is not None:
-        support_nm = raw.support * sigma
-        time_s = support_nm / (scene.v_um_s * 1e3)
-        if scene.outputs.trajectory:
-            tip_nm = raw.tip * sigma
-        if scene.outputs.lateral_force:
-            force = scene.force_scale_nN * (raw.support - raw.tip)
-    return Simulation(
-        scene=scene,
-        x_nm=raw.xi * sigma,
-        height_nm=scene.height_scale_nm * raw.W_hat,
-        slips=raw.carry.slips._replace(dW=None, d2W=None, tip_guess=None),
-        tip_nm=tip_nm,
-        support_nm=support_nm,
-        time_s=time_s,
-        lateral_force_nN=force,
-    )
+    return simulation_from_line(scene, raw, raw.carry.slips)

@@ -64,6 +64,11 @@ def simulate(scene: Scene, solver=None, *, layout: Layout | None = None) -> Simu
 @functools.partial(jax.jit, static_argnames=("solver", "layout"))
 def _simulate(scene: Scene, solver, layout: Layout) -> Simulation:
     raw = solve_line(scene, solver, layout)
+    return simulation_from_line(scene, raw, raw.carry)
+
+
+def simulation_from_line(scene: Scene, raw, slips: Carry) -> Simulation:
+    """A dimensionless line result (grid, W/Γ, per-step tip and support) in the scene's physical units."""
     sigma = scene.sigma_nm
     tip_nm = support_nm = time_s = force = None
     if raw.tip is not None:
@@ -77,7 +82,7 @@ def _simulate(scene: Scene, solver, layout: Layout) -> Simulation:
         scene=scene,
         x_nm=raw.xi * sigma,
         height_nm=scene.height_scale_nm * raw.W_hat,
-        slips=raw.carry._replace(dW=None, d2W=None, tip_guess=None),
+        slips=slips._replace(dW=None, d2W=None, tip_guess=None),
         tip_nm=tip_nm,
         support_nm=support_nm,
         time_s=time_s,
