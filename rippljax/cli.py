@@ -52,7 +52,12 @@ def _add_scene_flags(p):
     law = p.add_mutually_exclusive_group()
     law.add_argument("--pileup", choices=["1d", "3d"], default="1d", help="pile-up law: 1d (α = 1/2) or 3d (eq. 4)")
     law.add_argument("--alpha", type=_finite_float("--alpha"), default=None, help="pile-up factor α (dimensionless)")
-    p.add_argument("--solver", choices=["smooth", "quasistatic"], default="smooth", help="tip tracker [smooth]")
+    p.add_argument("--solver", choices=["smooth", "quasistatic", "dynamic"], default="smooth",
+                   help="tip model: smooth or quasistatic tracker, or dynamic (diffrax; needs --damping) [smooth]")
+    p.add_argument("--damping", type=_finite_float("--damping"), default=None,
+                   help="dynamic tip: damping γ (N·s/m); dimensionless ε = γv/(kσ)")
+    p.add_argument("--mass", type=_finite_float("--mass"), default=None,
+                   help="dynamic tip: effective mass m (kg); omitted: overdamped")
     p.add_argument("--grid-step", type=_finite_float("--grid-step"), default=None, help="grid spacing (nm) [σ/25]")
     p.add_argument("--support-step", type=_finite_float("--support-step"), default=None,
                    help="support step per time step (nm) [σ/50 smooth, σ/200 quasistatic]")
@@ -135,8 +140,17 @@ def _scene_and_solver(args, *, record=False):
         raise InputError(f"--alpha: must not be negative, got {args.alpha}")
 
     sigma = args.sigma
-    cls = rj.SOLVERS[args.solver]
-    default = cls()
+    dynamic = args.solver == "dynamic"
+    if dynamic and args.damping is None:
+        raise InputError("--damping: the dynamic tip needs a damping γ in N·s/m (e.g. --damping 1e-4)")
+    if not dynamic and (args.damping is not None or args.mass is not None):
+        raise InputError("--damping/--mass: only with --solver dynamic")
+    if dynamic and not (math.isfinite(args.damping) and args.damping > 0):
+        raise InputError(f"--damping: must be a positive number of N·s/m, got {args.damping}")
+    if dynamic and args.mass is not None and not (math.isfinite(args.mass) and args.mass > 0):
+        raise InputError(f"--mass: must be a positive number of kg, got {args.mass}")
+    cls = rj.DynamicTip if dynamic else rj.SOLVERS[args.solver]
+    default = rj.SmoothTracker() if dynamic else cls()
     grid_nm = default.grid_step * sigma if args.grid_step is None else args.grid_step
     step_nm = default.support_step * sigma if args.support_step is None else args.support_step
     for flag, value, limit in (("--grid-step", grid_nm, MAX_GRID_STEP), ("--support-step", step_nm, MAX_SUPPORT_STEP)):
@@ -146,7 +160,11 @@ def _scene_and_solver(args, *, record=False):
             raise InputError(
                 f"{flag}: {value:g} nm is too coarse for sigma = {sigma:g} nm (at most {limit:g}·σ = {limit * sigma:g} nm)"
             )
-    solver = cls(support_step=step_nm / sigma, grid_step=grid_nm / sigma)
+    resolution = dict(support_step=step_nm / sigma, grid_step=grid_nm / sigma)
+    if dynamic:
+        solver = rj.DynamicTip(gamma_N_s_m=args.damping, mass_kg=args.mass, **resolution)
+    else:
+        solver = cls(**resolution)
     scene = rj.make_scene(
         sigma_nm=sigma, N_nm_s=args.N, N0_J_s=args.N0, k_N_m=args.k, v_um_s=args.v, length_um=args.length,
         pileup=args.pileup if args.alpha is None else "custom", alpha=args.alpha,
@@ -186,7 +204,7 @@ def _run_settings(args, scene, grid_nm, step_nm) -> dict:
     return {
         "length_um": args.length, "pileup": scene.pileup, "alpha": float(scene.alpha), "solver": args.solver,
         "grid_step_nm": grid_nm, "support_step_nm": step_nm, "x64": bool(args.x64),
-    }
+    } | ({"damping_N_s_m": args.damping, "mass_kg": args.mass} if args.solver == "dynamic" else {})
 
 
 def _simulate_command(args):

@@ -76,3 +76,25 @@ def test_module_entry_point_exit_code():
     done = run_cli("simulate", "--sigma", "-3")
     assert done.returncode == 2
     assert done.stderr.count("\n") == 1 and "--sigma" in done.stderr
+
+
+def test_dynamic_tip_with_small_damping_approaches_the_tracker(capsys):
+    # ε = γv/(kσ) = 1e-3: λ within 0.3 %, A within 1 % of the exact tracker (docs/sections/dynamic.md)
+    common = ["simulate", "--json", "--length", "2"]
+    assert main([*common, "--solver", "dynamic", "--damping", "1e-5"]) == 0
+    dynamic = json.loads(capsys.readouterr().out)
+    assert main([*common, "--solver", "quasistatic"]) == 0
+    exact = json.loads(capsys.readouterr().out)
+    assert dynamic["inputs"]["damping_N_s_m"] == 1e-5
+    assert dynamic["wavelength_nm"] == pytest.approx(exact["wavelength_nm"], rel=0.01)
+    assert dynamic["amplitude_nm"] == pytest.approx(exact["amplitude_nm"], rel=0.03)
+
+
+@pytest.mark.parametrize("args, flag", [
+    (["--solver", "dynamic"], "--damping"),
+    (["--damping", "1e-4"], "--damping/--mass"),
+    (["--solver", "dynamic", "--damping", "1e-4", "--mass", "-1"], "--mass"),
+])
+def test_bad_dynamic_tip_flags(args, flag):
+    result = run_cli("simulate", *args)
+    assert result.returncode == 2 and result.stderr.startswith(f"rippljax: error: {flag}:")
