@@ -33,6 +33,10 @@ class Simulation(eqx.Module):
     lateral_force_nN: jax.Array | None = None
 
 
+#: Shortest line (σ): its steady part, the middle 60 %, then spans 3σ (75 grid nodes).
+MIN_LENGTH_OVER_SIGMA = 5.0
+
+
 def concrete_length_over_sigma(scene: Scene) -> float:
     try:
         value = float(scene.length_over_sigma)
@@ -41,8 +45,11 @@ def concrete_length_over_sigma(scene: Scene) -> float:
             "length_um/sigma_nm: the array sizes depend on the line length in units of σ; "
             "when tracing the scene, pass layout=rippljax.layout_for(L_over_sigma, solver)"
         ) from error
-    if not math.isfinite(value) or value <= 0:
-        raise ValueError(f"length_um: the line must be longer than zero, got L/σ = {value}")
+    if not math.isfinite(value) or value < MIN_LENGTH_OVER_SIGMA:
+        raise ValueError(
+            f"length_um: the line must be at least {MIN_LENGTH_OVER_SIGMA:g}σ long for a steady part "
+            f"(its middle 60 %) to exist, got L/σ = {value:g}"
+        )
     return value
 
 

@@ -61,6 +61,10 @@ def _add_scene_flags(p):
     p.add_argument("--grid-step", type=_finite_float("--grid-step"), default=None, help="grid spacing (nm) [σ/25]")
     p.add_argument("--support-step", type=_finite_float("--support-step"), default=None,
                    help="support step per time step (nm) [σ/50 smooth, σ/200 quasistatic]")
+    p.add_argument("--accuracy", choices=["fast", "default", "precise"], default=None,
+                   help="resolution preset of the smooth tracker and the dynamic tip (errors and times measured: "
+                        "fast 0.047 %% at 0.3× the time, default 0.007 %%, precise float64 at half the steps); "
+                        "--grid-step/--support-step override it")
     p.add_argument("--x64", action="store_true", help="compute in float64")
 
 
@@ -140,6 +144,13 @@ def _scene_and_solver(args, *, record=False):
         raise InputError(f"--alpha: must not be negative, got {args.alpha}")
 
     sigma = args.sigma
+    from ._simulate import MIN_LENGTH_OVER_SIGMA
+
+    if args.length * 1e3 / sigma < MIN_LENGTH_OVER_SIGMA:
+        raise InputError(
+            f"--length: {args.length:g} µm is shorter than {MIN_LENGTH_OVER_SIGMA:g}σ = "
+            f"{MIN_LENGTH_OVER_SIGMA * sigma * 1e-3:g} µm; the line needs a steady part (its middle 60 %)"
+        )
     dynamic = args.solver == "dynamic"
     if dynamic and args.damping is None:
         raise InputError("--damping: the dynamic tip needs a damping γ in N·s/m (e.g. --damping 1e-4)")
@@ -151,6 +162,14 @@ def _scene_and_solver(args, *, record=False):
         raise InputError(f"--mass: must be a positive number of kg, got {args.mass}")
     cls = rj.DynamicTip if dynamic else rj.SOLVERS[args.solver]
     default = rj.SmoothTracker() if dynamic else cls()
+    preset = getattr(args, "accuracy", None)
+    if preset is not None:
+        if args.solver == "quasistatic":
+            raise InputError("--accuracy: presets are for the smooth tracker and the dynamic tip; "
+                             "give the quasistatic tracker --support-step/--grid-step")
+        from ._presets import ACCURACY_PRESETS
+
+        default = ACCURACY_PRESETS[preset]
     grid_nm = default.grid_step * sigma if args.grid_step is None else args.grid_step
     step_nm = default.support_step * sigma if args.support_step is None else args.support_step
     for flag, value, limit in (("--grid-step", grid_nm, MAX_GRID_STEP), ("--support-step", step_nm, MAX_SUPPORT_STEP)):
@@ -204,6 +223,7 @@ def _run_settings(args, scene, grid_nm, step_nm) -> dict:
     return {
         "length_um": args.length, "pileup": scene.pileup, "alpha": float(scene.alpha), "solver": args.solver,
         "grid_step_nm": grid_nm, "support_step_nm": step_nm, "x64": bool(args.x64),
+        "accuracy": args.accuracy or "default",
     } | ({"damping_N_s_m": args.damping, "mass_kg": args.mass} if args.solver == "dynamic" else {})
 
 
@@ -265,6 +285,8 @@ def _simulate_command(args):
 def main(argv=None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
+    if getattr(args, "accuracy", None) == "precise":
+        args.x64 = True  # the preset is float64
     try:
         if args.command == "simulate":
             return _simulate_command(args)

@@ -98,3 +98,15 @@ def test_dynamic_tip_with_small_damping_approaches_the_tracker(capsys):
 def test_bad_dynamic_tip_flags(args, flag):
     result = run_cli("simulate", *args)
     assert result.returncode == 2 and result.stderr.startswith(f"rippljax: error: {flag}:")
+
+
+def test_accuracy_presets_set_the_resolution_and_agree(capsys):
+    runs = {}
+    for preset in ("fast", "default"):
+        assert main(["simulate", "--json", "--length", "4", "--accuracy", preset]) == 0
+        runs[preset] = json.loads(capsys.readouterr().out)
+    assert runs["fast"]["inputs"]["grid_step_nm"] == pytest.approx(5.0)  # 0.1σ
+    assert runs["fast"]["inputs"]["support_step_nm"] == pytest.approx(2.5)  # 0.05σ
+    # the fast preset's measured worst error is 0.05 % (benchmarks/bench_accuracy.py); allow 0.5 %
+    for key in ("wavelength_nm", "amplitude_nm"):
+        assert runs["fast"][key] == pytest.approx(runs["default"][key], rel=5e-3)

@@ -274,12 +274,6 @@ def test_too_large_or_too_coarse_is_a_clear_error(args, flag, words, capsys):
     assert len(err.splitlines()) == 1 and flag in err and words in err
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="bug: a line too short for a steady part with grid nodes (L/σ = 0.02) is not rejected: "
-    "simulate --json exits 0 with amplitude_nm, max_height_nm and smooth_amplitude_nm null "
-    "(rj.observables gives -inf/-inf/NaN) instead of an error naming --length",
-)
 def test_line_without_a_steady_part_is_a_clear_error(capsys):
     code = main(["simulate", "--json", "--length", "0.001"])
     err = capsys.readouterr().err
