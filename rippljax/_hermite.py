@@ -9,6 +9,7 @@ W' would put kinks into the step map, which backprop amplifies).
 from __future__ import annotations
 
 import jax.numpy as jnp
+from jax import lax
 
 
 def _locate(values, origin, dx, x):
@@ -29,8 +30,9 @@ def _locate(values, origin, dx, x):
 def hermite(values, slopes, origin, dx, x):
     """Value, first and second derivative at x of the Hermite interpolant."""
     i, t = _locate(values, origin, dx, x)
-    f0, f1 = values[i], values[i + 1]
-    m0, m1 = slopes[i] * dx, slopes[i + 1] * dx
+    # one two-element slice per field (under vmap, one gather instead of two)
+    f0, f1 = lax.dynamic_slice(values, (i,), (2,))
+    m0, m1 = lax.dynamic_slice(slopes, (i,), (2,)) * dx
     t2 = t * t
     t3 = t2 * t
     value = (2 * t3 - 3 * t2 + 1) * f0 + (t3 - 2 * t2 + t) * m0 + (-2 * t3 + 3 * t2) * f1 + (t3 - t2) * m1

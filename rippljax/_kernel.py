@@ -63,3 +63,34 @@ def kernel_curvature_at_centre(alpha) -> float:
     σ/v must exceed the spring's.
     """
     return 1.0 + 6.0 * alpha * math.exp(-2.0)
+
+
+def kernel_gaussians(u):
+    """The three Gaussians g(u), g(u-2), g(u+2) of the kernel from two exponentials.
+
+    g(u∓2) = g(u)·exp(±2u - 2): one exp and one division instead of two exps.
+    """
+    g0 = jnp.exp(-0.5 * u * u)
+    e = jnp.exp(2.0 * u - 2.0)
+    return g0, g0 * e, g0 * math.exp(-4.0) / e
+
+
+def shift_gaussians(gaussians, u, delta):
+    """The Gaussians of :func:`kernel_gaussians` for a centre moved by ``delta``: at u - delta.
+
+    g(u - δ) = g(u)·exp(uδ - δ²/2), and the side lobes get the extra factors
+    exp(∓2δ): one exponential over the window per shifted kernel. Accurate to
+    rounding for the small shifts the solver uses (|δ| of a few grid steps).
+    """
+    g0, gm, gp = gaussians
+    f = jnp.exp(u * delta - 0.5 * delta * delta)
+    return g0 * f, gm * (f * jnp.exp(-2.0 * delta)), gp * (f * jnp.exp(2.0 * delta))
+
+
+def kernel_d1_d2_from(gaussians, u, alpha):
+    """S'(u), S''(u) from the three Gaussians at u (see :func:`kernel_d1_d2`)."""
+    g0, gm, gp = gaussians
+    um, up = u - 2.0, u + 2.0
+    d1 = u * g0 - alpha * (um * gm + up * gp)
+    d2 = -(u * u - 1.0) * g0 + alpha * ((um * um - 1.0) * gm + (up * up - 1.0) * gp)
+    return d1, d2

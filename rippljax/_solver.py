@@ -33,7 +33,7 @@ import jax.numpy as jnp
 from jax import lax
 
 from ._hermite import hermite
-from ._kernel import KERNEL_REACH, kernel_d1_d2
+from ._kernel import KERNEL_REACH, kernel_d1_d2, kernel_d1_d2_from, kernel_gaussians, shift_gaussians
 from ._scene import Scene
 from ._taper import steady_taper
 
@@ -262,15 +262,32 @@ def solve_line(scene: Scene, solver, layout: Layout) -> LineResult:
         a = jnp.clip(jnp.floor((position - x0) / dx).astype(jnp.int32) - n_behind, 0, G - Wn)
         return a, x0 + a * dx
 
-    def step(carry: Carry, n):
+    def step(state, n):
+        carry, pending_pos, pending_w = state
         sg = lax.stop_gradient
         s0 = n.astype(dtype) * ds
         s1 = s0 + ds
         guess = sg(carry.tip_guess)
         a, xa = window_at(guess)
         xn = xa + idx * dx
+        # The Gaussians of the kernel centred at the guess, once per step: every deposit
+        # of the step (and the last step's landing deposit) is this kernel shifted by a
+        # few grid steps, one exponential over the window each (kernel_d1_d2 needs three).
+        u = xn - guess
+        base = kernel_gaussians(u)
+
+        def kernel_at(c):
+            delta = c - guess
+            return kernel_d1_d2_from(shift_gaussians(base, u, delta), u - delta, alpha)
+
         Pw_hat = lax.dynamic_slice(carry.dW, (a,), (Wn,))
         Qw_hat = lax.dynamic_slice(carry.d2W, (a,), (Wn,))
+        if event:
+            # the last step's deposit on its landing branch, made here in this step's
+            # window (one read and one write of the fields per step)
+            Sp1, Sp2 = kernel_at(pending_pos)
+            Pw_hat = Pw_hat + pending_w * Sp1
+            Qw_hat = Qw_hat + pending_w * Sp2
         Pw, Qw = Gamma * Pw_hat, Gamma * Qw_hat
 
         # 1. the fold of the branch the tip rides (where φ' first turns negative ahead)
@@ -294,15 +311,14 @@ def solve_line(scene: Scene, solver, layout: Layout) -> LineResult:
         #    deposit goes to the tip's mean position) misses or invents folds near a
         #    step boundary, and each such slip jumps by a fraction of a step. Those
         #    jumps, many per 1e-3 change of Γ, made FD disagree with AD by 15-40 %.
-        def fold_test(x_dep):
-            """The fields if the step deposits at x_dep; the fold, whether it falls in the step, θ."""
-            S1, S2 = kernel_d1_d2(xn - x_dep, alpha)
+        def fold_test(S1, S2):
+            """The fields if the step deposits (S1, S2); the fold, whether it falls in the step, θ."""
             Pe, Qe = Pw + Gamma * ds * S1, Qw + Gamma * ds * S2
             found, x_fold = _fold(sg(Pe), sg(Qe), sg(xa), sg(dx), tip_hat, idx)
             x_fold = _implicit_fold(Pe, Qe, xa, dx, x_fold, found)
             fold = found & (x_fold + hermite(Pe, Qe, xa, dx, x_fold)[0] < s1)
             if not event:
-                return S1, S2, fold, x_fold, jnp.ones((), dtype)
+                return fold, x_fold, jnp.ones((), dtype)
 
             def theta_at(xf):
                 p_start = xf + hermite(Pw, Qw, xa, dx, xf)[0]
@@ -328,10 +344,17 @@ def solve_line(scene: Scene, solver, layout: Layout) -> LineResult:
                                   sg(x_fold), sg(x_fold) - 2 * sg(dx), sg(x_fold) + 2 * sg(dx))
                 x_fold = jnp.where(fold, xf, x_fold)
                 theta = theta_at(x_fold)
-            return S1, S2, fold, x_fold, theta
+            return fold, x_fold, theta
 
-        S1, S2, fold, x_fold, theta = fold_test(tip)
-        if event and DEPOSIT_MEAN:
+        def end_root(S1, S2, theta, hi):
+            """The fields at the fold instant (s1 without a fold) and the end-of-step root on the branch."""
+            Pl, Ql = Pw + theta * Gamma * ds * S1, Qw + theta * Gamma * ds * S2
+            slope = 1.0 + hermite(Pl, Ql, xa, dx, tip_hat)[1]
+            predicted = tip_hat + ds / jnp.maximum(sg(slope), 1e-6)
+            stay_hat = _newton_bracketed(sg(Pl), sg(Ql), sg(xa), sg(dx), sg(s1), tip_hat, hi, predicted, iters)
+            return Pl, Ql, stay_hat
+
+        def mean_deposit_point(S1, S2, fold, x_fold, theta):
             # Deposit at the tip's mean position over its ride, not its start: near a
             # fold ξ(s) ~ √(φ* - s) has an unbounded derivative, and a left-point
             # rule makes the forward map wiggle with each slip's phase in its step
@@ -339,40 +362,40 @@ def solve_line(scene: Scene, solver, layout: Layout) -> LineResult:
             # in both end positions (φ = s there). First pass: the ride from the test
             # at the tip; second pass: the test redone with the deposit at that mean.
             s_star = s0 + theta * ds
-            Pl, Ql = Pw + theta * Gamma * ds * S1, Qw + theta * Gamma * ds * S2
-            slope = 1.0 + hermite(Pl, Ql, xa, dx, tip_hat)[1]
-            predicted = tip_hat + ds / jnp.maximum(sg(slope), 1e-6)
-            stay_hat = _newton_bracketed(sg(Pl), sg(Ql), sg(xa), sg(dx), sg(s1), tip_hat, x_fold, predicted, iters)
+            Pl, Ql, stay_hat = end_root(S1, S2, theta, x_fold)
             stay = _implicit(Pl, Ql, xa, dx, stay_hat, s1)
             x_end = jnp.where(fold, x_fold, stay)
-            x_dep = tip + _mean_offset(Pl, Ql, xa, dx, tip, x_end, s0, s_star)
-            S1, S2, fold, x_fold, theta = fold_test(x_dep)
-        else:
-            x_dep = tip
-        s_star = s0 + theta * ds  # the fold instant (s1 for the quasistatic tracker)
-        Pl, Ql = Pw + theta * Gamma * ds * S1, Qw + theta * Gamma * ds * S2
-        landing = _landing(Pl, Ql, xa, dx, xn, s_star, x_fold, idx, iters)
+            return tip + _mean_offset(Pl, Ql, xa, dx, tip, x_end, s0, s_star)
 
-        # the end-of-step root on this branch (the next step's starting guess)
-        slope = 1.0 + hermite(Pl, Ql, xa, dx, tip_hat)[1]
-        predicted = tip_hat + ds / jnp.maximum(sg(slope), 1e-6)
-        stay_hat = _newton_bracketed(sg(Pl), sg(Ql), sg(xa), sg(dx), sg(s1), tip_hat, x_fold, predicted, iters)
+        S1t, S2t = kernel_at(tip)
+
+        S1, S2 = S1t, S2t
+        fold, x_fold, theta = fold_test(S1, S2)
+        if event and DEPOSIT_MEAN:
+            # second pass: the test redone with the deposit at the mean position.
+            # (Skipping this pass and the fold refinement far from a fold, under a
+            # lax.cond, made the step slower on XLA:CPU, not faster: see speed.md.)
+            x_dep = mean_deposit_point(S1, S2, fold, x_fold, theta)
+            S1, S2 = kernel_at(x_dep)
+            fold, x_fold, theta = fold_test(S1, S2)
+        s_star = s0 + theta * ds  # the fold instant (s1 for the quasistatic tracker)
+        Pl, Ql, stay_hat = end_root(S1, S2, theta, x_fold)
+        landing = _landing(Pl, Ql, xa, dx, xn, s_star, x_fold, idx, iters)
         next_guess = jnp.where(fold, sg(landing), stay_hat)
 
-        # 4. deposits: θΔs at x_dep (the fields the fold test used), the rest at the landing point
+        # 4. deposits: θΔs at the deposit point (the fields the fold test used); the rest
+        #    of a slipping step goes to the landing point, in the next step's window
         dW = lax.dynamic_update_slice(carry.dW, Pw_hat + theta * ds * S1, (a,))
         d2W = lax.dynamic_update_slice(carry.d2W, Qw_hat + theta * ds * S2, (a,))
         if event:
             # the rest of the step on the landing branch, at its mean position there
             rest = jnp.where(fold, (1.0 - theta) * ds, 0.0)
+            Pl, Ql = Pw + theta * Gamma * ds * S1, Qw + theta * Gamma * ds * S2
             slope_l = 1.0 + hermite(Pl, Ql, xa, dx, landing)[1]
             inside = (landing > xa) & (landing < xa + (Wn - 1) * dx)
             slope_l = jnp.where(inside, slope_l, 1.0)  # beyond the window the surface is flat
-            land_dep = landing + 0.5 * rest / jnp.maximum(slope_l, 0.1)
-            b, xb = window_at(sg(land_dep))
-            S1b, S2b = kernel_d1_d2(xb + idx * dx - land_dep, alpha)
-            dW = lax.dynamic_update_slice(dW, lax.dynamic_slice(dW, (b,), (Wn,)) + rest * S1b, (b,))
-            d2W = lax.dynamic_update_slice(d2W, lax.dynamic_slice(d2W, (b,), (Wn,)) + rest * S2b, (b,))
+            pending_pos = landing + 0.5 * rest / jnp.maximum(slope_l, 0.1)
+            pending_w = rest
 
         # slip statistics for the observables (kept in the carry: O(1) memory)
         # A slip carries the tip over the pile-up ahead (λ_c ≈ 4.4σ); a "fold" whose
@@ -394,7 +417,7 @@ def solve_line(scene: Scene, solver, layout: Layout) -> LineResult:
             taper_spacing_sum=carry.taper_spacing_sum + w * (landing - carry.last_landing),
         )
         out = (tip, s0) if record else None
-        return new, out
+        return (new, pending_pos, pending_w), out
 
     zero = jnp.zeros((), dtype)
     init = Carry(
@@ -415,7 +438,14 @@ def solve_line(scene: Scene, solver, layout: Layout) -> LineResult:
         return lax.scan(step, carry, steps)
 
     steps = jnp.arange(n_steps).reshape(-1, CHUNK)
-    final, per_step = lax.scan(chunk, init, steps)
+    (final, pending_pos, pending_w), per_step = lax.scan(chunk, (init, zero, zero), steps)
+    if event:  # the last step's landing deposit, if it slipped
+        b, xb = window_at(lax.stop_gradient(pending_pos))
+        S1b, S2b = kernel_d1_d2(xb + idx * dx - pending_pos, alpha)
+        final = final._replace(
+            dW=lax.dynamic_update_slice(final.dW, lax.dynamic_slice(final.dW, (b,), (Wn,)) + pending_w * S1b, (b,)),
+            d2W=lax.dynamic_update_slice(final.d2W, lax.dynamic_slice(final.d2W, (b,), (Wn,)) + pending_w * S2b, (b,)),
+        )
 
     xi = x0 + jnp.arange(G) * dx
     # Ŵ from Ŵ' and Ŵ'' by the Hermite rule (exact for cubics); Ŵ = 0 at the untouched left end
