@@ -150,18 +150,25 @@ def _newton_bracketed(Pw, Qw, xa, dx, target, lo, hi, guess, iterations):
     return x
 
 
+@jax.custom_jvp
 def _implicit(Pw, Qw, xa, dx, x_hat, target):
     """x̂ (a root of ξ + P(ξ) = target found without gradients) with the implicit gradient.
 
-    The value stays x̂ exactly; the tangent is -(∂P - ∂target)/φ', the
+    The value is x̂ exactly; the tangent is -(∂P - ∂target)/φ', the
     implicit-function derivative of the root. (A plain Newton step here would
-    also move the value, and by a lot where φ' is near zero.)
+    also move the value, and by a lot where φ' is near zero.) A custom JVP, so
+    the forward pass computes nothing here.
     """
+    return lax.stop_gradient(x_hat)
+
+
+@_implicit.defjvp
+def _implicit_jvp(primals, tangents):
+    Pw, Qw, xa, dx, x_hat, target = primals
+    tPw, tQw, txa, tdx, _, ttarget = tangents
     x_hat = lax.stop_gradient(x_hat)
-    p, dp, _ = hermite(Pw, Qw, xa, dx, x_hat)
-    residual = x_hat + p - target
-    slope = lax.stop_gradient(1.0 + dp)
-    return x_hat - (residual - lax.stop_gradient(residual)) / slope
+    (_, dp, _), (tp, _, _) = jax.jvp(lambda P, Q, a, d: hermite(P, Q, a, d, x_hat), (Pw, Qw, xa, dx), (tPw, tQw, txa, tdx))
+    return x_hat, -(tp - ttarget) / lax.stop_gradient(1.0 + dp)
 
 
 def _fold(Pw, Qw, xa, dx, tip, idx):
@@ -184,19 +191,27 @@ def _fold(Pw, Qw, xa, dx, tip, idx):
     return found, lax.stop_gradient(jnp.where(found, x, end))
 
 
+@jax.custom_jvp
 def _implicit_fold(Pw, Qw, xa, dx, x_hat, found):
     """x̂ (a zero of φ' found without gradients) with the implicit gradient -∂φ'/φ''.
 
     φ at the fold is stationary in ξ only for the fields whose fold it is (the
     step's end prediction); θ also reads φ there with the step's *start* fields,
     where φ' = O(Δs) ≠ 0, so the fold's own motion with the parameters matters.
+    A custom JVP, so the forward pass computes nothing here.
     """
+    return lax.stop_gradient(x_hat)
+
+
+@_implicit_fold.defjvp
+def _implicit_fold_jvp(primals, tangents):
+    Pw, Qw, xa, dx, x_hat, found = primals
+    tPw, tQw, txa, tdx, _, _ = tangents
     x_hat = lax.stop_gradient(x_hat)
-    _, dp, d2p = hermite(Pw, Qw, xa, dx, x_hat)
+    (_, _, d2p), (_, tdp, _) = jax.jvp(lambda P, Q, a, d: hermite(P, Q, a, d, x_hat), (Pw, Qw, xa, dx), (tPw, tQw, txa, tdx))
     curvature = lax.stop_gradient(d2p)
     ok = found & (curvature < 0)
-    shift = (dp - lax.stop_gradient(dp)) / jnp.where(ok, curvature, -1.0)
-    return x_hat - jnp.where(ok, shift, 0.0)
+    return x_hat, -jnp.where(ok, tdp / jnp.where(ok, curvature, -1.0), 0.0)
 
 
 def _polish_fold(Pw, Qw, xa, dx, x, lo, hi):
