@@ -75,6 +75,11 @@ def kernel_gaussians(u):
     return g0, g0 * e, g0 * math.exp(-4.0) / e
 
 
+#: Largest shift (σ) applied by :func:`shift_gaussians`: beyond the window's reach
+#: plus its side lobe's, the shifted kernel is below 1e-19 of its peak in the window.
+MAX_SHIFT = 20.0
+
+
 def shift_gaussians(gaussians, u, delta):
     """The Gaussians of :func:`kernel_gaussians` for a centre moved by ``delta``: at u - delta.
 
@@ -83,6 +88,9 @@ def shift_gaussians(gaussians, u, delta):
     rounding for the small shifts the solver uses (|δ| of a few grid steps).
     """
     g0, gm, gp = gaussians
+    # A deposit far from the window's centre (a tip lagging by tens of σ) is zero in the
+    # window; clipping δ keeps exp(±2δ) finite there (unclipped, 0·inf = NaN from δ ≈ 44).
+    delta = jnp.clip(delta, -MAX_SHIFT, MAX_SHIFT)
     f = jnp.exp(u * delta - 0.5 * delta * delta)
     return g0 * f, gm * (f * jnp.exp(-2.0 * delta)), gp * (f * jnp.exp(2.0 * delta))
 

@@ -293,7 +293,10 @@ def solve_line(scene: Scene, solver, layout: Layout) -> LineResult:
 
         def kernel_at(c):
             delta = c - guess
-            return kernel_d1_d2_from(shift_gaussians(base, u, delta), u - delta, alpha)
+            # three exps, not the one-exp shift of `base`: the shift's exp(±2δ)·exp(uδ) overflows
+            # float32 in the reverse pass (NaN gradients at σ = 5 nm) and in the forward pass for
+            # a tip lagging by tens of σ (NaN profiles at Γ ≥ 1.64); measured no slower
+            return kernel_d1_d2(u - delta, alpha)
 
         Pw_hat = lax.dynamic_slice(carry.dW, (a,), (Wn,))
         Qw_hat = lax.dynamic_slice(carry.d2W, (a,), (Wn,))
