@@ -52,6 +52,20 @@ FD_STEPS = (1e-2, 3e-3, 1e-3)
 GRADIENT_LINE_UM = 4.0
 
 
+def _line_observables(log_params):
+    """Smooth λ and A of the GRADIENT_LINE_UM line; one module-level function, so the
+    three points share one compiled forward and one compiled jacfwd (per dtype)."""
+    solver = rj.SmoothTracker()
+    layout = rj.layout_for(GRADIENT_LINE_UM * 1e3 / 50.0, solver)
+    p = {name: jnp.exp(value) for name, value in zip(PARAMS, log_params)}
+    obs = rj.observables(rj.simulate(rj.make_scene(length_um=GRADIENT_LINE_UM, **p), solver, layout=layout))
+    return jnp.stack([obs.smooth_wavelength_nm, obs.smooth_amplitude_nm])
+
+
+_line_jit = jax.jit(_line_observables)
+_line_jacfwd = jax.jit(jax.jacfwd(_line_observables))
+
+
 @pytest.mark.parametrize("N0", GRADIENT_POINTS.values(), ids=GRADIENT_POINTS.keys())
 def test_gradients_match_converged_finite_differences(N0):
     """AD (jacfwd) of smooth λ and A w.r.t. ln N, ln N0, ln k, ln v, ln σ against central FD.
@@ -60,20 +74,12 @@ def test_gradients_match_converged_finite_differences(N0):
     the three steps agree within 2 %; AD must then match within 5 %.
     """
     with jax.enable_x64(True):
-        solver = rj.SmoothTracker()
-        layout = rj.layout_for(GRADIENT_LINE_UM * 1e3 / 50.0, solver)
-
-        def f(log_params):
-            p = {name: jnp.exp(value) for name, value in zip(PARAMS, log_params)}
-            obs = rj.observables(rj.simulate(rj.make_scene(length_um=GRADIENT_LINE_UM, **p), solver, layout=layout))
-            return jnp.stack([obs.smooth_wavelength_nm, obs.smooth_amplitude_nm])
-
         x = jnp.log(jnp.array([100.0, N0, 2.0, 10.0, 50.0], dtype=jnp.float64))
-        fj = jax.jit(f)
-        ad = np.asarray(jax.jit(jax.jacfwd(f))(x))
+        ad = np.asarray(_line_jacfwd(x))
         fd = np.array(
-            [[np.asarray(fj(x + h * e) - fj(x - h * e)) / (2 * h) for e in np.eye(5)] for h in FD_STEPS]
+            [[np.asarray(_line_jit(x + h * e) - _line_jit(x - h * e)) / (2 * h) for e in np.eye(5)] for h in FD_STEPS]
         ).transpose(0, 2, 1)  # [step, observable, parameter]
+    assert ad.dtype == np.float64
     assert np.all(np.isfinite(ad))
     for k in range(2):  # λ, A; the absolute floor covers dλ/dlnN = 0 exactly
         floor = 1e-3 * float(np.abs(fd[1, k]).max())
