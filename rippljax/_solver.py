@@ -33,7 +33,7 @@ import jax.numpy as jnp
 from jax import lax
 
 from ._hermite import hermite
-from ._kernel import KERNEL_REACH, kernel_d1_d2, kernel_d1_d2_from, kernel_gaussians, shift_gaussians
+from ._kernel import KERNEL_REACH, kernel_d1_d2
 from ._scene import Scene
 from ._taper import steady_taper
 
@@ -285,18 +285,13 @@ def solve_line(scene: Scene, solver, layout: Layout) -> LineResult:
         guess = sg(carry.tip_guess)
         a, xa = window_at(guess)
         xn = xa + idx * dx
-        # The Gaussians of the kernel centred at the guess, once per step: every deposit
-        # of the step (and the last step's landing deposit) is this kernel shifted by a
-        # few grid steps, one exponential over the window each (kernel_d1_d2 needs three).
         u = xn - guess
-        base = kernel_gaussians(u)
 
         def kernel_at(c):
-            delta = c - guess
-            # three exps, not the one-exp shift of `base`: the shift's exp(±2δ)·exp(uδ) overflows
-            # float32 in the reverse pass (NaN gradients at σ = 5 nm) and in the forward pass for
-            # a tip lagging by tens of σ (NaN profiles at Γ ≥ 1.64); measured no slower
-            return kernel_d1_d2(u - delta, alpha)
+            # Three exponentials per deposit. (A one-exponential shift of one kernel per step,
+            # g(u - δ) = g(u)·exp(uδ - δ²/2), overflowed float32: NaN gradients at σ = 5 nm and
+            # NaN profiles for a tip lagging by tens of σ; it was measured no faster.)
+            return kernel_d1_d2(u - (c - guess), alpha)
 
         Pw_hat = lax.dynamic_slice(carry.dW, (a,), (Wn,))
         Qw_hat = lax.dynamic_slice(carry.d2W, (a,), (Wn,))
