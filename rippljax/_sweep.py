@@ -12,7 +12,7 @@ length), each chunk sharded along its batch axis over the given devices.
 
 from __future__ import annotations
 
-import dataclasses
+import functools
 import math
 import sys
 import time
@@ -106,26 +106,33 @@ def _device_mesh(devices):
     return Mesh(np.asarray(devices), ("batch",))
 
 
+@functools.partial(jax.jit, static_argnames=("solver", "layout"))
+def _batched_observables(base: Scene, Gamma, n0_per_gamma, solver, layout):
+    # module-level and jitted on (solver, layout) only, so repeated sweeps reuse the compile;
+    # the batch's sharding follows the input's (placed by the caller)
+    def one(G):
+        return observables(simulate(base.replace(N0_J_s=G * n0_per_gamma), solver, layout=layout))
+
+    return jax.vmap(one)(Gamma)
+
+
 class _ChunkRunner:
-    """One compiled, sharded, vmapped line for a given (L/σ, chunk size)."""
+    """One vmapped line for a given (L/σ, chunk size), its batch sharded over a device mesh."""
 
     def __init__(self, scene: Scene, solver, L_over_sigma: float, chunk: int, mesh: Mesh):
         self.layout = layout_for(L_over_sigma, solver)
         self.sharding = NamedSharding(mesh, PartitionSpec("batch"))
         self.chunk = chunk
+        self.solver = solver
         # Canonical scene of this line length: σ, k, v fixed at the scene's, L set
         # from L/σ; each lane gets its Γ through N0, heights come out per unit Nσ/v.
         sigma, k, v = float(scene.sigma_nm), float(scene.k_N_m), float(scene.v_um_s)
-        base = scene.replace(length_um=L_over_sigma * sigma * 1e-3, N_nm_s=1.0)
-        n0_per_gamma = k * sigma * v * 1e-15
-        layout = self.layout
+        self.base = scene.replace(length_um=L_over_sigma * sigma * 1e-3, N_nm_s=1.0)
+        self.n0_per_gamma = k * sigma * v * 1e-15
+        self.sigma, self.height_scale = sigma, float(self.base.height_scale_nm)
 
-        def one(Gamma):
-            sim = simulate(base.replace(N0_J_s=Gamma * n0_per_gamma), solver, layout=layout)
-            return observables(sim)
-
-        self.fn = jax.jit(jax.vmap(one), in_shardings=self.sharding, out_shardings=self.sharding)
-        self.sigma, self.height_scale = sigma, float(base.height_scale_nm)
+    def fn(self, x):
+        return _batched_observables(self.base, x, self.n0_per_gamma, self.solver, self.layout)
 
     def __call__(self, Gamma: np.ndarray) -> dict:
         n = Gamma.size

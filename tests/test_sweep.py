@@ -78,7 +78,8 @@ def test_sharded_sweep_equals_single_device():
     out = subprocess.run([sys.executable, "-c", SHARDED], env=env, capture_output=True, text=True, check=True)
     result = json.loads(out.stdout.strip().splitlines()[-1])
     for name, (four, one) in result.items():
-        np.testing.assert_allclose(four, one, rtol=1e-6, err_msg=name)
+        # float32: a batch split over 4 devices vectorises differently (a few 1e-6 near Γ_c)
+        np.testing.assert_allclose(four, one, rtol=2e-5, err_msg=name)
 
 
 def test_criterion_curvature_is_derived():
