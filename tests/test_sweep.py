@@ -65,7 +65,7 @@ import json, numpy as np, jax, rippljax as rj
 from rippljax._sweep import sweep
 assert len(jax.devices()) == 4, jax.devices()
 scene = rj.make_scene(length_um=2.0)
-k = np.linspace(1.2, 2.4, 6)
+k = np.linspace(1.2, 2.0, 6)  # Γ 1.0 ... 0.6: ripples, away from the critical edge
 four = sweep(scene, {"k_N_m": k}, chunk_size=4, devices=jax.devices()).observables
 one = sweep(scene, {"k_N_m": k}, chunk_size=4, devices=jax.devices()[:1]).observables
 print(json.dumps({name: [np.asarray(getattr(four, name)).tolist(), np.asarray(getattr(one, name)).tolist()]
@@ -74,12 +74,14 @@ print(json.dumps({name: [np.asarray(getattr(four, name)).tolist(), np.asarray(ge
 
 
 def test_sharded_sweep_equals_single_device():
-    env = dict(os.environ, XLA_FLAGS="--xla_force_host_platform_device_count=4", JAX_PLATFORMS="cpu")
+    # float64: a batch split over 4 devices vectorises differently, and float32 rounding differences
+    # grow over 10^4 steps to ~1e-3 (more near Γ_c); in float64 they stay at rounding level
+    env = dict(os.environ, XLA_FLAGS="--xla_force_host_platform_device_count=4", JAX_PLATFORMS="cpu",
+               JAX_ENABLE_X64="1")
     out = subprocess.run([sys.executable, "-c", SHARDED], env=env, capture_output=True, text=True, check=True)
     result = json.loads(out.stdout.strip().splitlines()[-1])
     for name, (four, one) in result.items():
-        # float32: a batch split over 4 devices vectorises differently (a few 1e-6 near Γ_c)
-        np.testing.assert_allclose(four, one, rtol=2e-5, err_msg=name)
+        np.testing.assert_allclose(four, one, rtol=1e-8, err_msg=name)
 
 
 def test_criterion_curvature_is_derived():
