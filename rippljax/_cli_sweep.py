@@ -126,13 +126,11 @@ def _sweep(args):
 
 
 def _criterion_value(scene, param, Gamma_crit, fixed_N0):
-    Gamma = float(scene.Gamma)
-    if Gamma <= 0 or (param == "N" and fixed_N0):
+    from ._regimes import param_at_gamma
+
+    if float(scene.Gamma) <= 0 or (param == "N" and fixed_N0):
         return None  # with N0 fixed, Γ does not depend on N
-    if param == "N":
-        return float(scene.N_nm_s) * Gamma_crit / Gamma
-    field = SWEEP_PARAMS[param][0]
-    return float(getattr(scene, field)) * Gamma / Gamma_crit
+    return param_at_gamma(scene, param, Gamma_crit)
 
 
 def _critical(args):

@@ -60,9 +60,9 @@ def trace_width(alpha, fraction: float = 0.01) -> float:
     return float(inside.max() - inside.min())
 
 
-def _rippled(scene, Gamma, L, solver, progress):
-    r = simulate_dimensionless(scene, Gamma, np.full(len(Gamma), L), solver=solver, progress=progress)
-    return r
+def _run(scene, Gamma, L, solver, progress):
+    """Dimensionless observables of lines of length L (σ) at each Γ."""
+    return simulate_dimensionless(scene, Gamma, np.full(len(Gamma), L), solver=solver, progress=progress)
 
 
 def critical_gamma(
@@ -81,7 +81,7 @@ def critical_gamma(
     """
     L = float(scene.length_over_sigma) if length_over_sigma is None else float(length_over_sigma)
     lo, hi = bracket
-    ends = _rippled(scene, np.array([lo, hi]), L, solver, progress)["rippled"]
+    ends = _run(scene, np.array([lo, hi]), L, solver, progress)["rippled"]
     if ends[0]:
         raise ValueError(f"Gamma: the line already has ripples at Γ = {lo}; no lower critical value above it")
     if not ends[1]:
@@ -90,11 +90,20 @@ def critical_gamma(
         )
     while hi / lo - 1.0 > rtol:
         Gamma = np.linspace(lo, hi, batch + 2)[1:-1]
-        rippled = _rippled(scene, Gamma, L, solver, progress)["rippled"]
+        rippled = _run(scene, Gamma, L, solver, progress)["rippled"]
         first = int(np.argmax(rippled)) if rippled.any() else batch
         hi = Gamma[first] if first < batch else hi
         lo = Gamma[first - 1] if first > 0 else lo
     return float(lo), float(hi)
+
+
+def param_at_gamma(scene: Scene, param: str, Gamma_target: float) -> float:
+    """The value of N, v or k (the others fixed; N0/N kept for N) at which the scene's Γ becomes ``Gamma_target``."""
+    Gamma = float(scene.Gamma)
+    if param == "N":  # Γ ∝ N when N0 follows N
+        return float(scene.N_nm_s) * Gamma_target / Gamma
+    field = {"v": "v_um_s", "k": "k_N_m"}[param]  # Γ ∝ 1/v, Γ ∝ 1/k
+    return float(getattr(scene, field)) * Gamma / Gamma_target
 
 
 class CriticalValue(NamedTuple):
@@ -112,24 +121,16 @@ def critical_value(scene: Scene, param: str, *, solver=None, rtol: float = 1e-3,
     """Numeric critical N, v or k of ``scene`` (the others fixed; N0/N kept for N) and the criterion's."""
     if param not in CRITICAL_UNITS:
         raise ValueError(f"param: expected one of {', '.join(CRITICAL_UNITS)}, got {param!r}")
-    lo, hi = critical_gamma(scene, solver=solver, rtol=rtol, batch=batch)
-    Gamma = float(scene.Gamma)
-    if Gamma <= 0:
+    if float(scene.Gamma) <= 0:
         raise ValueError("N0_J_s: must be positive to have a critical value (Γ = 0 never ripples)")
+    lo, hi = critical_gamma(scene, solver=solver, rtol=rtol, batch=batch)
     crit = criterion_gamma(float(scene.alpha))
-
-    def to_param(G):
-        # Γ ∝ N (N0 follows N), Γ ∝ 1/v, Γ ∝ 1/k
-        if param == "N":
-            return float(scene.N_nm_s) * G / Gamma
-        return float(getattr(scene, {"v": "v_um_s", "k": "k_N_m"}[param])) * Gamma / G
-
-    bracket = tuple(sorted((to_param(lo), to_param(hi))))
+    bracket = tuple(sorted((param_at_gamma(scene, param, lo), param_at_gamma(scene, param, hi))))
     return CriticalValue(
         param=param,
         numeric=0.5 * (bracket[0] + bracket[1]),
         numeric_bracket=bracket,
-        criterion=to_param(crit),
+        criterion=param_at_gamma(scene, param, crit),
         unit=CRITICAL_UNITS[param],
         Gamma_c=0.5 * (lo + hi),
         Gamma_c_criterion=crit,
@@ -168,7 +169,7 @@ def _upper_edge(scene, Gamma_c, solver, progress):
     """Γ_u where λ diverges, and the (Γ, λ/σ) samples used for Γ_b."""
     # a coarse ladder above Γ_c; the runs with enough slips measure λ
     Gamma = Gamma_c * np.geomspace(1.05, 3.6, 10)
-    r = _rippled(scene, Gamma, LADDER_LINE, solver, progress)
+    r = _run(scene, Gamma, LADDER_LINE, solver, progress)
     good = r["rippled"] & (r["n_slips"] >= 6)
     if good.sum() < 3:
         raise ValueError("Gamma: too few rippled runs to locate the permanent-stick edge")
@@ -177,7 +178,7 @@ def _upper_edge(scene, Gamma_c, solver, progress):
     # three long lines between the last good point and the edge that λ^−1/2 points to
     slope, intercept = np.polyfit(G[-3:], lam[-3:] ** -0.5, 1)
     closer = G[-1] + (-intercept / slope - G[-1]) * np.array([0.3, 0.5, 0.65])
-    r = _rippled(scene, closer, UPPER_EDGE_LINE, solver, progress)
+    r = _run(scene, closer, UPPER_EDGE_LINE, solver, progress)
     ok = r["rippled"] & (r["n_slips"] >= 6)
     G = np.concatenate([G, closer[ok]])
     lam = np.concatenate([lam, r["wavelength_over_sigma"][ok]])

@@ -65,18 +65,19 @@ def elasticities(
     dtype = jnp.zeros(()).dtype
     log_p = np.log(np.stack([params[name].ravel() for name in SWEEPABLE], axis=1))
 
-    def point(x):
-        value = _log_observables(x, scene, solver, layout)
-        return value, jax.jacfwd(_log_observables)(x, scene, solver, layout)
+    def with_value(x):
+        y = _log_observables(x, scene, solver, layout)
+        return y, y
 
-    batched = jax.jit(jax.vmap(point))
+    # one forward pass gives both the Jacobian and the value (has_aux)
+    batched = jax.jit(jax.vmap(jax.jacfwd(with_value, has_aux=True)))
     values, jac = [], []
     n = log_p.shape[0]
     chunk = min(chunk_size, n)
     for start in range(0, n, chunk):
         part = log_p[start:start + chunk]
         padded = np.concatenate([part, np.repeat(part[-1:], chunk - len(part), axis=0)])
-        v, J = jax.device_get(batched(jnp.asarray(padded, dtype)))
+        J, v = jax.device_get(batched(jnp.asarray(padded, dtype)))
         values.append(np.asarray(v, np.float64)[: len(part)])
         jac.append(np.asarray(J, np.float64)[: len(part)])
     values = np.exp(np.concatenate(values))

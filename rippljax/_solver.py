@@ -35,7 +35,7 @@ from jax import lax
 from ._hermite import hermite
 from ._kernel import KERNEL_REACH, kernel_d1_d2
 from ._scene import Scene
-from ._taper import steady_taper
+from ._slips import record_slip
 
 #: Grid margin (σ) on both sides of the line, so every deposit stays on the grid.
 GRID_MARGIN = KERNEL_REACH + 1.0
@@ -415,20 +415,7 @@ def solve_line(scene: Scene, solver, layout: Layout) -> LineResult:
         # landing is within MIN_SLIP of the tip is a near-tangency resolved by
         # rounding (float32 at large s), not a slip, so it is not counted.
         slip = fold & (landing - tip_hat > MIN_SLIP)
-        steady = slip & (landing >= 0.2 * L) & (landing <= 0.8 * L)
-        w = jnp.where(slip, steady_taper(landing, L), 0.0)
-        new = Carry(
-            dW=dW,
-            d2W=d2W,
-            tip_guess=next_guess,
-            n_slips=carry.n_slips + slip.astype(jnp.int32),
-            last_landing=jnp.where(slip, landing, carry.last_landing),
-            steady_first=jnp.where(steady & (carry.steady_count == 0), landing, carry.steady_first),
-            steady_last=jnp.where(steady, landing, carry.steady_last),
-            steady_count=carry.steady_count + steady.astype(jnp.int32),
-            taper_sum=carry.taper_sum + w,
-            taper_spacing_sum=carry.taper_spacing_sum + w * (landing - carry.last_landing),
-        )
+        new = record_slip(carry._replace(dW=dW, d2W=d2W, tip_guess=next_guess), slip, landing, L)
         out = (tip, s0) if record else None
         return (new, pending_pos, pending_w), out
 
