@@ -13,8 +13,10 @@ import math
 
 import jax.numpy as jnp
 
-#: Distance (in σ) beyond which every term of the kernel is below 4e-6 of its peak.
-KERNEL_REACH = 7.0
+#: Distance (in σ) from the tip at which deposits are cut: the pile-up lobes (2σ off centre) are
+#: down to 6e-13 of their peak 7.5σ from their centre, so the cut conserves the volume of h to
+#: float64 rounding (at 7σ, a 1.35e-7 cut of the rear lobe drifted ∫h by 3e-5 of ∫|h| on 3 µm).
+KERNEL_REACH = 9.5
 
 
 def alpha_1d() -> float:

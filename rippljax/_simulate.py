@@ -17,7 +17,7 @@ class Simulation(eqx.Module):
     """One simulated line.
 
     x_nm, height_nm: the final profile h(x) on the solver grid (the line runs
-    from 0 to length_um, with a margin of 8σ on each side). tip_nm, support_nm,
+    from 0 to length_um, with a margin of GRID_MARGIN = 10.5σ on each side). tip_nm, support_nm,
     time_s, lateral_force_nN: per-step records, ``None`` unless the scene's
     outputs ask for them. slips: slip statistics in dimensionless units, which
     :func:`rippljax.observables` turns into λ and the slip count.

@@ -117,14 +117,16 @@ def volume(gamma, N_nm_s=100.0):
     dx = x[1] - x[0]
     integral = float(np.sum(0.5 * (h[1:] + h[:-1])) * dx)
     absolute = float(np.sum(np.abs(h)) * dx)
-    # The deposit window starts WINDOW_BEHIND (7.5σ) behind the tip, where the rear
-    # lobe S ≈ α·g(5.5) = 1.35e-7 is cut off; W is rebuilt from W' from the left, so
+    # The deposit window starts WINDOW_BEHIND (10σ) behind the tip, where the rear
+    # lobe S ≈ α·g(8) ≈ 6e-15 is cut off; W is rebuilt from W' from the left, so
     # each unit of support travel leaves a step of that size on everything ahead of the
-    # window, a volume of at most 2e-7·(L/σ)·(L/σ + 2·margin)·σ·(Nσ/v) over the line.
+    # window, a volume of at most 1.5·S·(L/σ)·(L/σ + 2·margin)·σ·(Nσ/v) over the line.
     rear = 0.5 * math.exp(-0.5 * (WINDOW_BEHIND - 2.0 - SOLVER.grid_step) ** 2)
     scale = N_nm_s * 50.0 / 1e4 * 50.0  # (Nσ/v)·σ
     truncation = 1.5 * rear * L_OVER_SIGMA * (L_OVER_SIGMA + 2 * GRID_MARGIN + KERNEL_REACH) * scale
-    rounding = (1e-5 if single else 1e-12) * absolute
+    # W is a cumulative sum over the grid: its rounding grows with the number of nodes
+    eps = np.finfo(np.float32 if single else np.float64).eps
+    rounding = 0.5 * len(h) * eps * absolute
     return integral, absolute, truncation + rounding
 
 
@@ -136,12 +138,6 @@ def test_volume_is_conserved_in_1d(gamma, N_nm_s):
     assert abs(integral) <= bound, (integral, absolute, bound)
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="bug: the deposit window cuts the kernel's rear lobe 5.5σ from its centre (S = 1.35e-7) and W is "
-    "rebuilt from W' from the left, so ∫h dx drifts by ≈ 1e-5 of ∫|h| dx on a 3 µm line (∝ L²), "
-    "not zero to float64 rounding; h at the line's right end is ≈ -3e-6 nm instead of 0",
-)
 def test_volume_is_zero_to_float64_rounding():
     with jax.enable_x64(True):
         sim = rj.simulate(rj.make_scene(N0_J_s=0.3e-12, length_um=3.0), SOLVER, layout=LAYOUT)
