@@ -60,6 +60,8 @@ SIGMA_NM, N_NM_S, K_N_M, V_UM_S = 50.0, 100.0, 2.0, 10.0
 
 # (family, static fields); support_step and grid_step in units of σ
 LADDER = [
+    ("smooth", dict(support_step=0.2, grid_step=0.4, newton_iterations=2)),  # the fast preset
+    ("smooth", dict(support_step=0.1, grid_step=0.2, newton_iterations=2)),
     ("smooth", dict(support_step=0.05, grid_step=0.1, newton_iterations=4)),
     ("smooth", dict(support_step=0.04, grid_step=0.08, newton_iterations=4)),
     ("smooth", dict(support_step=0.02, grid_step=0.04, newton_iterations=2)),
@@ -73,7 +75,7 @@ LADDER = [
     ("quasistatic", dict(support_step=0.005, grid_step=0.04, newton_iterations=4)),  # the default
     ("quasistatic", dict(support_step=0.0025, grid_step=0.02, newton_iterations=4)),
 ]
-QUICK = [LADDER[0], LADDER[3], LADDER[8], LADDER[10]]
+QUICK = [LADDER[0], LADDER[5], LADDER[10], LADDER[12]]
 #: hook for the diffrax dynamic tip: dimensionless damping ε and its resolution
 DYNAMIC = [
     dict(epsilon=0.03, support_step=0.02, grid_step=0.04),
@@ -83,7 +85,7 @@ DYNAMIC = [
 DYNAMIC_BUDGET_S = 20.0
 REFERENCE = dict(support_step=0.002, grid_step=0.01, newton_iterations=4)
 HALVED = dict(support_step=0.004, grid_step=0.02, newton_iterations=4)
-DEFAULTS = {"smooth": LADDER[3][1], "quasistatic": LADDER[10][1]}
+DEFAULTS = {"smooth": LADDER[5][1], "quasistatic": LADDER[12][1]}
 
 
 def scene_for(rj, regime):
@@ -190,15 +192,16 @@ def summarise(rows, reference):
     return configs
 
 
-def propose_presets(configs):
-    """fast / default / precise: the cheapest (figure-3(a) warm time) trackers within 2 %, 0.3 %, 0.05 %."""
-    trackers = [(name, c) for name, c in configs.items() if c["family"] != "dynamic" and c["complete"]]
+def wired_presets(configs):
+    """The rows of the presets as rippljax wires them (``--accuracy``), with their measured error and time."""
+    from rippljax._presets import ACCURACY_PRESETS
+
     presets = {}
-    for preset, limit in (("fast", 2e-2), ("default", 3e-3), ("precise", 5e-4)):
-        ok = [(c["warm_s_figure_3a"], name) for name, c in trackers if c["worst_err"] <= limit]
-        if ok:
-            _, name = min(ok)
-            presets[preset] = {"config": name, "limit": limit, **configs[name]}
+    for preset, p in ACCURACY_PRESETS.items():
+        fields = dict(support_step=p.support_step, grid_step=p.grid_step, newton_iterations=p.newton_iterations)
+        name = label("smooth", fields)
+        if name in configs:
+            presets[preset] = {"config": name, "x64": p.x64, **configs[name]}
     return presets
 
 
@@ -248,10 +251,10 @@ def markdown(result):
         lines.append(f"| {name} | {100 * c['worst_err']:.3f} % | {1e3 * (c['warm_s_figure_3a'] or math.nan):.1f} | "
                      f"{1e3 * (bumps or math.nan):.1f} | {c['compile_s_max']:.2f} | {front} |")
     lines.append("")
-    lines.append("Proposed presets (cheapest tracker within the limit on all three regimes):")
+    lines.append("The presets as wired (`--accuracy`; measured here in float32; precise runs in float64):")
     lines.append("")
     for preset, p in result["presets"].items():
-        lines.append(f"- `{preset}` (≤ {100 * p['limit']:g} %): {p['config']} — worst error {100 * p['worst_err']:.3f} %, "
+        lines.append(f"- `{preset}`: {p['config']} — worst error {100 * p['worst_err']:.3f} %, "
                      f"figure-3(a) warm {1e3 * p['warm_s_figure_3a']:.1f} ms")
     if result.get("dynamic_note"):
         lines.append("")
@@ -398,7 +401,7 @@ def main(argv=None):
         "rows": rows,
         "configs": configs,
         "pareto_front": [names[i] for i in front_idx],
-        "presets": propose_presets(configs),
+        "presets": wired_presets(configs),
         "dynamic_note": dynamic_note,
         "peak_rss_mib": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0,
         "quick": args.quick,

@@ -2,13 +2,19 @@
 
 Worst error of λ and A over figure 3(a), Γ = 0.58 (near Γ_c) and bumps
 (Γ = 1.5), against the quasistatic tracker at Δs = 0.002σ, Δx = 0.01σ in
-float64 (itself converged to ≈ 0.02 %), and the figure-3(a) warm time relative
-to ``default`` (docs/sections/accuracy.md):
+float64 (itself converged to ≈ 0.02 %), and the figure-3(a) warm time
+(docs/sections/accuracy.md has the measured table):
 
-- fast: Δs = 0.05σ, Δx = 0.1σ: 0.047 %, 0.3× the time of default.
+- fast: Δs = 0.2σ, Δx = 0.4σ, two Newton iterations: ≈ 1 % (the amplitude
+  near Γ_c), ≈ 15× less time than default. For forward runs and sweeps: its
+  forward map is rough on the scale of a 1 % parameter change, so its
+  gradients do not match finite differences (use default or precise to
+  differentiate or fit).
 - default: Δs = 0.02σ, Δx = 0.04σ: 0.007 % (at the reference's floor).
-- precise: Δs = 0.01σ, Δx = 0.02σ in float64: 0.013 % in float32, i.e. within
-  the reference's own uncertainty; 1.6× the time of default in float32.
+- precise: Δs = 0.01σ, Δx = 0.02σ in float64: within the reference's own
+  uncertainty; 1.6× the time of default in float32.
+
+The dynamic tip's steps are bounded (0.1σ, 0.2σ), so it has presets of its own.
 """
 
 from __future__ import annotations
@@ -19,11 +25,19 @@ from typing import NamedTuple
 class AccuracyPreset(NamedTuple):
     support_step: float  # σ
     grid_step: float  # σ
+    newton_iterations: int
     x64: bool
 
 
 ACCURACY_PRESETS = {
-    "fast": AccuracyPreset(support_step=0.05, grid_step=0.1, x64=False),
-    "default": AccuracyPreset(support_step=0.02, grid_step=0.04, x64=False),
-    "precise": AccuracyPreset(support_step=0.01, grid_step=0.02, x64=True),
+    "fast": AccuracyPreset(support_step=0.2, grid_step=0.4, newton_iterations=2, x64=False),
+    "default": AccuracyPreset(support_step=0.02, grid_step=0.04, newton_iterations=4, x64=False),
+    "precise": AccuracyPreset(support_step=0.01, grid_step=0.02, newton_iterations=4, x64=True),
+}
+
+#: The dynamic tip's presets (its steps are bounded at 0.1σ and 0.2σ; newton_iterations is unused).
+DYNAMIC_ACCURACY_PRESETS = {
+    "fast": AccuracyPreset(support_step=0.05, grid_step=0.1, newton_iterations=0, x64=False),
+    "default": AccuracyPreset(support_step=0.02, grid_step=0.04, newton_iterations=0, x64=False),
+    "precise": AccuracyPreset(support_step=0.01, grid_step=0.02, newton_iterations=0, x64=True),
 }

@@ -15,8 +15,8 @@ import time
 
 #: Coarsest resolutions accepted, in units of σ: beyond them the kernel (width σ)
 #: is not resolved and λ, A are off by more than a few per cent.
-MAX_GRID_STEP = 0.2
-MAX_SUPPORT_STEP = 0.1
+MAX_GRID_STEP = 0.4
+MAX_SUPPORT_STEP = 0.2
 #: Largest grid accepted (nodes): a line of 2e6 nodes is 16 MB per field.
 MAX_NODES = 2_000_000
 
@@ -60,10 +60,11 @@ def _add_scene_flags(p):
                    help="dynamic tip: effective mass m (kg); omitted: overdamped")
     p.add_argument("--grid-step", type=_finite_float("--grid-step"), default=None, help="grid spacing (nm) [σ/25]")
     p.add_argument("--support-step", type=_finite_float("--support-step"), default=None,
-                   help="support step per time step (nm) [σ/50 smooth, σ/200 quasistatic]")
+                   help="support step per time step (nm) [σ/50 smooth and dynamic, σ/200 quasistatic]")
     p.add_argument("--accuracy", choices=["fast", "default", "precise"], default=None,
                    help="resolution preset of the smooth tracker and the dynamic tip (errors and times measured: "
-                        "fast 0.047 %% at 0.3× the time, default 0.007 %%, precise float64 at half the steps); "
+                        "worst error of λ and A: fast ≈1 %% at 1/15 of the time, forward runs only; default 0.007 %%; "
+                        "precise float64 at half the steps); "
                         "--grid-step/--support-step override it")
     p.add_argument("--x64", action="store_true", help="compute in float64")
 
@@ -161,15 +162,18 @@ def _scene_and_solver(args, *, record=False):
     if dynamic and args.mass is not None and not (math.isfinite(args.mass) and args.mass > 0):
         raise InputError(f"--mass: must be a positive number of kg, got {args.mass}")
     cls = rj.DynamicTip if dynamic else rj.SOLVERS[args.solver]
-    default = rj.SmoothTracker() if dynamic else cls()
-    preset = getattr(args, "accuracy", None)
-    if preset is not None:
-        if args.solver == "quasistatic":
-            raise InputError("--accuracy: presets are for the smooth tracker and the dynamic tip; "
-                             "give the quasistatic tracker --support-step/--grid-step")
-        from ._presets import ACCURACY_PRESETS
+    from ._presets import ACCURACY_PRESETS, DYNAMIC_ACCURACY_PRESETS
 
+    preset = getattr(args, "accuracy", None)
+    if preset is not None and args.solver == "quasistatic":
+        raise InputError("--accuracy: presets are for the smooth tracker and the dynamic tip; "
+                         "give the quasistatic tracker --support-step/--grid-step")
+    if dynamic:
+        default = DYNAMIC_ACCURACY_PRESETS[preset or "default"]
+    elif preset is not None:
         default = ACCURACY_PRESETS[preset]
+    else:
+        default = cls()
     grid_nm = default.grid_step * sigma if args.grid_step is None else args.grid_step
     step_nm = default.support_step * sigma if args.support_step is None else args.support_step
     for flag, value, limit in (("--grid-step", grid_nm, MAX_GRID_STEP), ("--support-step", step_nm, MAX_SUPPORT_STEP)):
@@ -183,7 +187,8 @@ def _scene_and_solver(args, *, record=False):
     if dynamic:
         solver = rj.DynamicTip(gamma_N_s_m=args.damping, mass_kg=args.mass, **resolution)
     else:
-        solver = cls(**resolution)
+        newton = getattr(default, "newton_iterations", None)
+        solver = cls(**resolution) if newton is None else cls(**resolution, newton_iterations=newton)
     scene = rj.make_scene(
         sigma_nm=sigma, N_nm_s=args.N, N0_J_s=args.N0, k_N_m=args.k, v_um_s=args.v, length_um=args.length,
         pileup=args.pileup if args.alpha is None else "custom", alpha=args.alpha,

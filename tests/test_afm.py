@@ -26,7 +26,8 @@ def simulated(rj):
     out = {}
     for name, scene in scenes.items():
         assert float(scene.length_um) * 1e3 == LENGTH_NM
-        sim = rj.simulate(scene)
+        # a 2 nm grid (0.04σ): images are sampled finer than the simulator's default 10 nm
+        sim = rj.simulate(scene, rj.SmoothTracker(support_step=0.02, grid_step=0.04))
         obs = rj.observables(sim)
         out[name] = (np.asarray(sim.x_nm, float), np.asarray(sim.height_nm, float), obs)
     return out

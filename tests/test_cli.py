@@ -54,8 +54,8 @@ def test_csv_and_plot_files(tmp_path, capsys):
         (["--k", "nan"], "--k"),
         (["--N0", "inf"], "--N0"),
         (["--v", "abc"], "--v"),
-        (["--grid-step", "20"], "--grid-step"),
-        (["--sigma", "2", "--grid-step", "1"], "--grid-step"),  # 1 nm is coarser than σ/5
+        (["--grid-step", "25"], "--grid-step"),
+        (["--sigma", "2", "--grid-step", "1"], "--grid-step"),  # 1 nm is coarser than 0.4σ
         (["--bogus"], "--bogus"),
         (["--pileup", "2d"], "--pileup"),
         (["--solver", "fast"], "--solver"),
@@ -100,13 +100,18 @@ def test_bad_dynamic_tip_flags(args, flag):
     assert result.returncode == 2 and result.stderr.startswith(f"rippljax: error: {flag}:")
 
 
-def test_accuracy_presets_set_the_resolution_and_agree(capsys):
+def test_accuracy_presets_set_the_resolution_and_agree():
     runs = {}
-    for preset in ("fast", "default"):
-        assert main(["simulate", "--json", "--length", "4", "--accuracy", preset]) == 0
-        runs[preset] = json.loads(capsys.readouterr().out)
-    assert runs["fast"]["inputs"]["grid_step_nm"] == pytest.approx(5.0)  # 0.1σ
-    assert runs["fast"]["inputs"]["support_step_nm"] == pytest.approx(2.5)  # 0.05σ
-    # the fast preset's measured worst error is 0.05 % (benchmarks/bench_accuracy.py); allow 0.5 %
-    for key in ("wavelength_nm", "amplitude_nm"):
-        assert runs["fast"][key] == pytest.approx(runs["default"][key], rel=5e-3)
+    for preset in ("fast", "default", "precise"):  # in subprocesses: precise switches the process to float64
+        result = run_cli("simulate", "--json", "--length", "4", "--accuracy", preset)
+        assert result.returncode == 0, result.stderr
+        runs[preset] = json.loads(result.stdout)
+    assert runs["fast"]["inputs"]["grid_step_nm"] == pytest.approx(20.0)  # 0.4σ
+    assert runs["fast"]["inputs"]["support_step_nm"] == pytest.approx(10.0)  # 0.2σ
+    assert runs["default"]["inputs"]["grid_step_nm"] == pytest.approx(2.0)  # 0.04σ
+    assert runs["precise"]["inputs"]["x64"] is True
+    # measured worst errors (benchmarks/bench_accuracy.py): fast ≈ 1 % (near Γ_c; 0.6 % at figure 3(a)),
+    # default 0.007 %, precise at the reference's floor
+    for preset, rel in (("fast", 1.5e-2), ("default", 1e-3)):
+        for key in ("wavelength_nm", "amplitude_nm"):
+            assert runs[preset][key] == pytest.approx(runs["precise"][key], rel=rel)

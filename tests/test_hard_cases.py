@@ -262,8 +262,8 @@ def test_float32_against_float64(restore_x64):
     [
         (["--length", "5000"], "--length", "--grid-step"),  # 2.5e6 nodes: too long for the grid limit
         (["--grid-step", "0.001"], "--length", "--grid-step"),
-        (["--support-step", "6"], "--support-step", "too coarse"),  # > σ/10
-        (["--grid-step", "11"], "--grid-step", "too coarse"),  # > σ/5
+        (["--support-step", "11"], "--support-step", "too coarse"),  # > σ/5
+        (["--grid-step", "21"], "--grid-step", "too coarse"),  # > 0.4σ
     ],
 )
 def test_too_large_or_too_coarse_is_a_clear_error(args, flag, words, capsys):
