@@ -135,8 +135,19 @@ def _newton_bracketed(Pw, Qw, xa, dx, target, lo, hi, guess, iterations):
     """Root of ξ + P(ξ) = target in [lo, hi] (f(lo) <= 0 <= f(hi)); Newton, bisection if it strays.
 
     Runs without gradients: the caller attaches the implicit derivative.
+
+    A Newton step that leaves the bracket by rounding only (a few ulps) is
+    clipped to it, not replaced by a bisection. At a converged iterate that has
+    just become the bracket's end, f is rounding noise of either sign (a recorded
+    f and the bracket test were seen to disagree in sign), so the step can
+    overshoot by an ulp; bisecting there threw the root away, and the remaining
+    iterations left it up to 1e-3σ off. Which roots hit this depended on the
+    rounding of the compiled program, which vmap over the line length changes:
+    batched lines disagreed with unbatched ones in value (1e-5, float64) and in
+    gradient (1e-4).
     """
     x = jnp.clip(guess, lo, hi)
+    eps = jnp.finfo(x.dtype).eps
     for _ in range(iterations):
         p, dp, _ = hermite(Pw, Qw, xa, dx, x)
         f = x + p - target
@@ -145,8 +156,9 @@ def _newton_bracketed(Pw, Qw, xa, dx, target, lo, hi, guess, iterations):
         lo = jnp.where(below, x, lo)
         hi = jnp.where(below, hi, x)
         step = x - f / jnp.where(fp > 0, fp, 1.0)
-        ok = (fp > 0) & (step >= lo) & (step <= hi)
-        x = jnp.where(ok, step, 0.5 * (lo + hi))
+        tol = 4 * eps * (1.0 + jnp.abs(x))
+        ok = (fp > 0) & (step >= lo - tol) & (step <= hi + tol)
+        x = jnp.where(ok, jnp.clip(step, lo, hi), 0.5 * (lo + hi))
     return x
 
 
@@ -168,7 +180,13 @@ def _implicit_jvp(primals, tangents):
     tPw, tQw, txa, tdx, _, ttarget = tangents
     x_hat = lax.stop_gradient(x_hat)
     (_, dp, _), (tp, _, _) = jax.jvp(lambda P, Q, a, d: hermite(P, Q, a, d, x_hat), (Pw, Qw, xa, dx), (tPw, tQw, txa, tdx))
-    return x_hat, -(tp - ttarget) / lax.stop_gradient(1.0 + dp)
+    # A root its bracket pinned at a fold (the end-of-step root of a step that slips,
+    # the tip at a missed fold) has φ' = 0 to rounding, in float32 often exactly 0.0.
+    # Its caller discards it (jnp.where), but backprop still divides the zero
+    # cotangent by φ': 0/0 = NaN in the gradient. There is no derivative there; give 0.
+    slope = lax.stop_gradient(1.0 + dp)
+    ok = slope != 0
+    return x_hat, jnp.where(ok, -(tp - ttarget) / jnp.where(ok, slope, 1.0), 0.0)
 
 
 def _fold(Pw, Qw, xa, dx, tip, idx):

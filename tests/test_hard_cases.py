@@ -334,11 +334,6 @@ def test_gradients_finite_and_symmetric(name, gradient_200):
         assert p["N_nm_s"] * g["N_nm_s"] == pytest.approx(float(heights), rel=1e-4, abs=1e-6)
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="bug: jax.vmap(jax.grad(...)) over scenes whose length_um is batched gives NaN gradients "
-    "(figure 3(a), 60σ line; the same gradient unbatched, or with length_um not batched, is finite)",
-)
 def test_vmap_of_grad_with_a_batched_line_length_is_finite():
     solver = rj.SmoothTracker()
     layout = rj.layout_for(60.0, solver)
