@@ -14,7 +14,9 @@ the raw timings) to ``benchmarks/results/line.json``. Stages:
    resolution (dx = 1/25, ds = 1/50 σ), at its own default (dx = 1/25,
    ds = 1/100) and, once, converged (dx = 1/50, ds = 1/200), with λ and A of
    every row and their deviation from the converged reference;
-5. the speed-up of the smooth tracker over NumPy at equal resolution;
+5. the speed-up of the smooth tracker over NumPy at equal resolution; the same
+   for the ``--accuracy fast`` tracker (Δs 0.2σ, Δx 0.4σ: single line, vmap,
+   NumPy at its resolution and at the coarsest resolution as accurate as it);
 6. peak memory of ``jax.value_and_grad`` of ``smooth_amplitude_nm`` w.r.t. N0
    for one line: the increase of ``ru_maxrss`` in a fresh subprocess (compile
    included; the high-water mark left by the imports is reset first through
@@ -52,6 +54,12 @@ N0_RANGE = (0.58e-12, 0.62e-12)
 REF_EQUAL = (1.0 / 25.0, 1.0 / 50.0)  # the SmoothTracker default: grid_step 0.04, support_step 0.02
 REF_DEFAULT = (1.0 / 25.0, 1.0 / 100.0)  # simulate_reference's own default
 REF_CONVERGED = (1.0 / 50.0, 1.0 / 200.0)
+REF_FAST = (0.4, 0.2)  # the --accuracy fast preset: grid_step 0.4, support_step 0.2
+# the coarsest NumPy resolution (steps doubled from 0.01/0.02) whose λ and A on figure 3(a) are within the
+# fast preset's error there (0.67 % in A): measured 0.52 % at 0.08/0.16, 1.1 % at 0.1/0.2 would be next
+REF_FAST_ACCURACY = (0.16, 0.08)
+#: The fast preset's tracker (rippljax/_presets.py), as static fields
+FAST = dict(support_step=0.2, grid_step=0.4, newton_iterations=2)
 
 
 # ---------------------------------------------------------------------------
@@ -202,13 +210,13 @@ def bench_single(scene, solver, repeats):
     }
 
 
-def bench_vmap(n_lines, repeats, length_over_sigma):
+def bench_vmap(n_lines, repeats, length_over_sigma, solver=None):
     import jax
     import jax.numpy as jnp
     import numpy as np
     import rippljax as rj
 
-    solver = rj.SmoothTracker()
+    solver = rj.SmoothTracker() if solver is None else solver
     layout = rj.layout_for(length_over_sigma, solver)
     f = jax.vmap(lambda n0: rj.observables(rj.simulate(rj.make_scene(N0_J_s=n0), solver, layout=layout)))
     n0 = jnp.linspace(N0_RANGE[0], N0_RANGE[1], n_lines)
@@ -432,40 +440,49 @@ def report(res):
         f"(lower {_fmt_time(c['lower_s'])}, compile {_fmt_time(c['compile_s'])})", c)
     for key, label, resolution in (
         ("smooth", "SmoothTracker, one line, warm median", "Δs 0.02, Δx 0.04"),
+        ("fast", "`--accuracy fast` (SmoothTracker), one line, warm median", "Δs 0.2, Δx 0.4"),
         ("quasistatic", "QuasistaticTracker, one line, warm median", "Δs 0.005, Δx 0.04"),
     ):
-        r = res[key]
+        r = res.get(key, {"error": "not run"})
         add(f"{label} (n={r.get('repeats', '?')})", resolution,
             None if "error" in r else _fmt_time(r["median_s"]), r, r.get("wavelength_nm"), r.get("amplitude_nm"))
-    v = res["vmap"]
-    if "error" in v:
-        add("vmap, smooth", "Δs 0.02, Δx 0.04", None, v)
-    else:
+    for key, label, resolution in (("vmap", "vmap", "Δs 0.02, Δx 0.04"), ("vmap_fast", "vmap, fast", "Δs 0.2, Δx 0.4")):
+        v = res.get(key, {"error": "not run"})
+        if "error" in v:
+            add(label, resolution, None, v)
+            continue
         rows.append((
-            f"vmap {v['n_lines']} lines, warm median (n={v['repeats']})", "Δs 0.02, Δx 0.04",
+            f"{label} {v['n_lines']} lines, warm median (n={v['repeats']})", resolution,
             f"{_fmt_time(v['median_s'])} = {v['lines_per_s']:.1f} lines/s ({_fmt_time(v['per_line_s'])}/line)",
             f"{_fmt(v['wavelength_nm_min'], '.1f')}–{_fmt(v['wavelength_nm_max'], '.1f')}",
             f"{_fmt(v['amplitude_nm_min'], '.4f')}–{_fmt(v['amplitude_nm_max'], '.4f')}",
             "(N0 range)", "(N0 range)",
         ))
+    grids = {"numpy_equal": REF_EQUAL, "numpy_default": REF_DEFAULT, "numpy_converged": REF_CONVERGED, "numpy_fast": REF_FAST,
+             "numpy_fast_accuracy": REF_FAST_ACCURACY}
     for key, label in (
         ("numpy_equal", "NumPy reference, equal resolution"),
+        ("numpy_fast", "NumPy reference, the fast preset's resolution"),
+        ("numpy_fast_accuracy", "NumPy reference, as accurate as fast on 3(a)"),
         ("numpy_default", "NumPy reference, its default"),
         ("numpy_converged", "NumPy reference, converged"),
     ):
-        r = res[key]
-        dx, ds = {"numpy_equal": REF_EQUAL, "numpy_default": REF_DEFAULT, "numpy_converged": REF_CONVERGED}[key]
+        r = res.get(key, {"error": "not run"})
+        dx, ds = grids[key]
         n = r.get("repeats", "?")
-        add(f"{label} ({'once' if n == 1 else f'median of {n}'})", f"ds 1/{round(1 / ds)}, dx 1/{round(1 / dx)}",
+        add(f"{label} ({'once' if n == 1 else f'median of {n}'})", f"ds {ds:g}, dx {dx:g}",
             None if "error" in r else f"{_fmt_time(r['median_s'])}/line", r, r.get("wavelength_nm"),
             r.get("amplitude_nm"))
-    s = res.get("speedup", {})
-    if "error" in s:
-        add("Speed-up smooth vs NumPy, equal resolution", "ds 1/50, dx 1/25", None, s)
-    else:
-        rows.append(("Speed-up smooth vs NumPy, equal resolution", "ds 1/50, dx 1/25",
-                     f"{_fmt(s.get('single_line'), '.1f')}× single line, "
-                     f"{_fmt(s.get('vmap_per_line'), '.1f')}× per line in vmap", "", "", "", ""))
+    for key, label, resolution in (("speedup", "smooth vs NumPy, equal resolution", "ds 0.02, dx 0.04"),
+                                   ("speedup_fast", "fast vs NumPy, equal resolution", "ds 0.2, dx 0.4"),
+                                   ("speedup_fast_accuracy", "fast vs NumPy, equal accuracy", "NumPy ds 0.08, dx 0.16")):
+        s = res.get(key, {"error": "not run"})
+        if "error" in s:
+            add(f"Speed-up {label}", resolution, None, s)
+        else:
+            rows.append((f"Speed-up {label}", resolution,
+                         f"{_fmt(s.get('single_line'), '.1f')}× single line, "
+                         f"{_fmt(s.get('vmap_per_line'), '.1f')}× per line in vmap", "", "", "", ""))
     for key, label in (("grad_memory", "value_and_grad(smooth A) w.r.t. N0, one line"),
                        ("forward_memory", "forward smooth A, one line (for comparison)")):
         m = res.get(key, {})
@@ -526,20 +543,28 @@ def main(argv=None):
     res["machine"] = machine_info()
     _stage(res, "compile", lambda: bench_compile(scene))
     _stage(res, "smooth", lambda: bench_single(scene, rj.SmoothTracker(), args.repeats))
+    _stage(res, "fast", lambda: bench_single(scene, rj.SmoothTracker(**FAST), args.repeats))
     _stage(res, "quasistatic", lambda: bench_single(scene, rj.QuasistaticTracker(), args.repeats))
     _stage(res, "vmap", lambda: bench_vmap(args.vmap_lines, args.vmap_repeats, float(scene.length_over_sigma)))
+    _stage(res, "vmap_fast", lambda: bench_vmap(args.vmap_lines, args.vmap_repeats, float(scene.length_over_sigma),
+                                                rj.SmoothTracker(**FAST)))
     _stage(res, "numpy_equal", lambda: bench_reference(scene, *REF_EQUAL, args.ref_repeats))
+    _stage(res, "numpy_fast", lambda: bench_reference(scene, *REF_FAST, args.ref_repeats))
+    _stage(res, "numpy_fast_accuracy", lambda: bench_reference(scene, *REF_FAST_ACCURACY, args.ref_repeats))
     _stage(res, "numpy_default", lambda: bench_reference(scene, *REF_DEFAULT, args.ref_repeats))
     _stage(res, "numpy_converged", lambda: bench_reference(scene, *REF_CONVERGED, 1))
 
-    def speedup():
-        ref = res["numpy_equal"]["median_s"]
-        out = {"numpy_equal_median_s": ref, "single_line": ref / res["smooth"]["median_s"]}
-        if "per_line_s" in res["vmap"]:
-            out["vmap_per_line"] = ref / res["vmap"]["per_line_s"]
+    def speedup(numpy_key, single_key, vmap_key):
+        """NumPy's time per line over the JAX single line's and over the JAX vmap's per-line time."""
+        ref = res[numpy_key]["median_s"]
+        out = {"numpy_median_s": ref, "single_line": ref / res[single_key]["median_s"]}
+        if "per_line_s" in res.get(vmap_key, {}):
+            out["vmap_per_line"] = ref / res[vmap_key]["per_line_s"]
         return out
 
-    _stage(res, "speedup", speedup)
+    _stage(res, "speedup", lambda: speedup("numpy_equal", "smooth", "vmap"))
+    _stage(res, "speedup_fast", lambda: speedup("numpy_fast", "fast", "vmap_fast"))
+    _stage(res, "speedup_fast_accuracy", lambda: speedup("numpy_fast_accuracy", "fast", "vmap_fast"))
     res.update(memory)
     res["total_wall_s"] = time.perf_counter() - t_start
 

@@ -14,6 +14,8 @@ import os
 import pathlib
 import platform
 import statistics
+import subprocess
+import sys
 import time
 
 import jax
@@ -36,10 +38,52 @@ def timed(fn, repeats):
     return first, statistics.median(warm)
 
 
-def figure_4(scene, num):
+#: The ``--accuracy fast`` tracker (rippljax/_presets.py): Δs 0.2σ, Δx 0.4σ, about 1 % worst error.
+FAST = rj.SmoothTracker(support_step=0.2, grid_step=0.4, newton_iterations=2)
+
+
+def figure_4(scene, num, solver=None):
     for param in SWEEP_PARAMS:
         field, _, (start, stop) = SWEEP_PARAMS[param]
-        sweep(scene, {field: np.linspace(start, stop, num)}, scale_N0_with_N=True, progress=False)
+        sweep(scene, {field: np.linspace(start, stop, num)}, solver=solver, scale_N0_with_N=True, progress=False)
+
+
+def single_line_loop(scene, k, solver):
+    """The baseline: a Python loop over the single-line simulator, one line per k."""
+    layout = rj.layout_for(scene.length_over_sigma, solver)
+
+    def loop():
+        for ki in k:
+            jax.block_until_ready(rj.observables(rj.simulate(scene.replace(k_N_m=ki), solver, layout=layout)))
+
+    return loop
+
+
+SHARDED_CHILD = """
+import json, statistics, time, numpy as np, jax, rippljax as rj
+fast = rj.SmoothTracker(support_step=0.2, grid_step=0.4, newton_iterations=2)
+scene = rj.figure_3("a")
+out = {"devices": len(jax.devices())}
+for solver, name in ((fast, "fast"), (rj.SmoothTracker(), "default")):
+    batch = 256 if name == "fast" else 64
+    k = np.linspace(1.4, 2.2, batch)
+    run = lambda: rj.sweep(scene, {"k_N_m": k}, solver=solver, chunk_size=batch, progress=False)
+    run()
+    times = []
+    for _ in range(REPEATS):
+        t0 = time.perf_counter(); run(); times.append(time.perf_counter() - t0)
+    out[name] = {"batch": batch, "lines_per_s": batch / statistics.median(times)}
+print(json.dumps(out))
+"""
+
+
+def sharded(repeats):
+    """Throughput with one JAX device per core (a child process: XLA reads the flag at start-up)."""
+    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
+    env = dict(os.environ, XLA_FLAGS=f"--xla_force_host_platform_device_count={cores}")
+    child = subprocess.run([sys.executable, "-c", SHARDED_CHILD.replace("REPEATS", str(repeats))], env=env,
+                           capture_output=True, text=True, check=True)
+    return json.loads(child.stdout.strip().splitlines()[-1])
 
 
 def main():
@@ -56,18 +100,15 @@ def main():
     distinct = 1 + 2 * num  # N with N0/N fixed keeps Γ: one line; v and k: one line per point
     rows.append((f"figure 4: 3 × {num} points ({distinct} distinct lines), 10 µm", f"{warm:.2f} s warm (first {first:.1f} s)"))
     record["figure_4"] = {"points": 3 * num, "distinct_lines": distinct, "first_s": first, "warm_s": warm}
+    first, warm = timed(lambda: figure_4(scene, num, FAST), repeats)
+    rows.append((f"figure 4, `--accuracy fast` (Δs 0.2σ, Δx 0.4σ)", f"{warm:.2f} s warm (first {first:.1f} s)"))
+    record["figure_4_fast"] = {"points": 3 * num, "distinct_lines": distinct, "first_s": first, "warm_s": warm}
 
     # throughput: batch sizes against a Python loop over single lines (figure 3(a) resolution)
     loop_lines = 4 if args.quick else 8
     k = np.linspace(1.4, 2.2, loop_lines)
     solver = rj.SmoothTracker()
-    layout = rj.layout_for(scene.length_over_sigma, solver)
-
-    def loop():
-        for ki in k:
-            jax.block_until_ready(rj.observables(rj.simulate(scene.replace(k_N_m=ki), solver, layout=layout)))
-
-    _, loop_s = timed(loop, repeats)
+    _, loop_s = timed(single_line_loop(scene, k, solver), repeats)
     loop_rate = loop_lines / loop_s
     rows.append((f"Python loop over single lines ({loop_lines})", f"{loop_rate:.1f} lines/s"))
     record["loop_lines_per_s"] = loop_rate
@@ -79,6 +120,25 @@ def main():
         rows.append((f"sweep, batch {batch}, 10 µm", f"{rate:.1f} lines/s ({rate / loop_rate:.2f}× loop)"))
         record["batch"][batch] = rate
 
+    # the fast preset: its own loop baseline and the largest batch
+    _, s = timed(single_line_loop(scene, np.linspace(1.4, 2.2, loop_lines), FAST), repeats)
+    fast_loop_rate = loop_lines / s
+    rows.append((f"`--accuracy fast`: Python loop over single lines ({loop_lines})", f"{fast_loop_rate:.1f} lines/s"))
+    batch = 32 if args.quick else 128
+    k = np.linspace(1.4, 2.2, batch)
+    _, s = timed(lambda: sweep(scene, {"k_N_m": k}, solver=FAST, chunk_size=batch, progress=False), repeats)
+    rows.append((f"`--accuracy fast`: sweep, batch {batch}, 10 µm",
+                 f"{batch / s:.1f} lines/s ({batch / s / fast_loop_rate:.2f}× its loop)"))
+    record["fast"] = {"loop_lines_per_s": fast_loop_rate, "batch": batch, "batch_lines_per_s": batch / s}
+
+    shard = sharded(repeats)
+    record["one_device_per_core"] = shard
+    for name in ("fast", "default"):
+        r = shard[name]
+        label = "`--accuracy fast`" if name == "fast" else "default resolution"
+        rows.append((f"{label}: sweep, batch {r['batch']}, one device per core ({shard['devices']}, as `rippljax sweep`)",
+                     f"{r['lines_per_s']:.1f} lines/s"))
+
     record["length"] = {}
     batch = 32
     k = np.linspace(1.4, 2.2, batch)
@@ -88,7 +148,8 @@ def main():
         rows.append((f"sweep, batch {batch}, {length:g} µm", f"{s / batch * 1e3:.1f} ms/line"))
         record["length"][length] = s / batch
 
-    print(f"Machine: {record['machine']}, JAX {record['jax']}, float32, smooth tracker (Δs σ/50, Δx σ/25)\n")
+    print(f"Machine: {record['machine']}, JAX {record['jax']}, float32, smooth tracker (Δs σ/50, Δx σ/25 "
+          "unless a row says fast)\n")
     print("| Measurement | Value |\n|---|---|")
     for name, value in rows:
         print(f"| {name} | {value} |")

@@ -287,11 +287,35 @@ def _simulate_command(args):
     return 0
 
 
+#: Commands whose work is batched: they shard over all local devices.
+BATCHED_COMMANDS = ("sweep", "critical", "regimes")
+
+
+def use_every_cpu_core() -> None:
+    """Make each CPU core a JAX device, unless XLA_FLAGS already sets a count.
+
+    Batches are sharded over the local devices, but XLA:CPU shows one device for
+    the whole host and runs these small per-step operations on one core; with a
+    device per core the batch runs on all of them (a fast-preset sweep of 256
+    lines on this project's 2 cores: 467 → 913 lines/s). XLA reads the flag when
+    the backend starts, so this must run before the first computation, and it
+    does nothing in a process that has already computed. Other backends ignore it.
+    """
+    flags = os.environ.get("XLA_FLAGS", "")
+    if "xla_force_host_platform_device_count" in flags:
+        return
+    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
+    if cores > 1:
+        os.environ["XLA_FLAGS"] = f"{flags} --xla_force_host_platform_device_count={cores}".strip()
+
+
 def main(argv=None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     if getattr(args, "accuracy", None) == "precise":
         args.x64 = True  # the preset is float64
+    if args.command in BATCHED_COMMANDS:
+        use_every_cpu_core()
     try:
         if args.command == "simulate":
             return _simulate_command(args)

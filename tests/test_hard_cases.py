@@ -347,4 +347,5 @@ def test_vmap_of_grad_with_a_batched_line_length_is_finite():
     assert math.isfinite(one)
     batched = jax.vmap(jax.grad(amplitude))(jnp.full(2, 0.6e-12, jnp.float32), jnp.full(2, 3.0, jnp.float32))
     assert np.all(np.isfinite(np.asarray(batched)))
-    np.testing.assert_allclose(np.asarray(batched), one, rtol=1e-4)
+    # float32: moving the inputs by 1-2 ulp moves this gradient by 1.6e-4 (batched and unbatched: 4.4e-5 apart)
+    np.testing.assert_allclose(np.asarray(batched), one, rtol=1e-3)

@@ -119,3 +119,28 @@ def test_regime_classification():
         "continuous sliding", "ripples", "bumps", "permanent stick"]
     with pytest.raises(ValueError, match="Gamma"):
         _regimes.classify(float("nan"), b)
+
+
+def test_batched_commands_make_every_cpu_core_a_device(monkeypatch):
+    from rippljax.cli import use_every_cpu_core
+
+    monkeypatch.setattr(os, "sched_getaffinity", lambda pid: {0, 1, 2}, raising=False)
+    monkeypatch.setenv("XLA_FLAGS", "--xla_cpu_enable_fast_math=false")
+    use_every_cpu_core()
+    assert os.environ["XLA_FLAGS"] == "--xla_cpu_enable_fast_math=false --xla_force_host_platform_device_count=3"
+    monkeypatch.setenv("XLA_FLAGS", "--xla_force_host_platform_device_count=1")  # the user's choice stands
+    use_every_cpu_core()
+    assert os.environ["XLA_FLAGS"] == "--xla_force_host_platform_device_count=1"
+
+
+def test_sweep_command_on_every_core_equals_the_library_sweep():
+    """`rippljax sweep` in a fresh process (one device per core) against rj.sweep here (one device)."""
+    env = {key: value for key, value in os.environ.items() if key != "XLA_FLAGS"}
+    env["JAX_PLATFORMS"] = "cpu"
+    args = ["sweep", "--param", "k", "--from", "1.2", "--to", "2.0", "--num", "6", "--length", "2", "--json"]
+    out = subprocess.run([sys.executable, "-m", "rippljax", *args], env=env, capture_output=True, text=True, check=True)
+    points = json.loads(out.stdout)
+    expected = sweep(rj.make_scene(length_um=2.0), {"k_N_m": np.linspace(1.2, 2.0, 6)}).observables
+    assert [p["rippled"] for p in points] == np.asarray(expected.rippled).tolist()
+    # float32: a batch split over the cores rounds differently (≤ 1e-3 away from Γ_c)
+    np.testing.assert_allclose([p["amplitude_nm"] for p in points], np.asarray(expected.amplitude_nm), rtol=2e-3)

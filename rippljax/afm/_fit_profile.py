@@ -409,7 +409,20 @@ def _jacobian(model, full, logq, h):
 
 def fit_profile(m: ImageMeasurement, *, v_um_s: float, fix: dict | None = None, pileup: str = "1d",
                 degree: int = 1, max_iter: int = 15, solver=None, source: str = "") -> ProfileFit:
-    """Fit the simulator to the rippled lines of ``m`` (see the module docstring)."""
+    """Fit the simulator to the rippled lines of ``m`` (see the module docstring).
+
+    Runs in float64 (``jax.enable_x64`` inside; the global setting is left alone):
+    in float32 the simulated statistics of a 10 µm line are rough on the scale of
+    the FD step (the slope of A over ln N0 scatters by ±30 % from one 1e-3 step
+    to the next), so the FD Jacobian would be rounding noise.
+    """
+    import jax
+
+    with jax.enable_x64(True):
+        return _fit_profile(m, v_um_s, fix, pileup, degree, max_iter, solver, source)
+
+
+def _fit_profile(m, v_um_s, fix, pileup, degree, max_iter, solver, source):
     import rippljax as rj
 
     fixed = {canonical(n): float(x) for n, x in (fix or {}).items()}
