@@ -1,5 +1,6 @@
 """Batched elasticities of the smooth observables: the exact symmetries and finite differences."""
 
+import jax
 import numpy as np
 import pytest
 
@@ -34,19 +35,26 @@ def test_elasticity_values_are_the_sweep_values(elasticities):
     np.testing.assert_allclose(e.values[:, 1], result.observables.smooth_amplitude_nm, rtol=2e-3)
 
 
-def test_elasticities_match_finite_differences(elasticities):
+def test_elasticities_match_finite_differences():
     # away from the critical values (Γ 0.6 and 0.86); along Γ (N0) and σ — the other three follow
-    # from these by the symmetries tested above
-    e = elasticities
-    scene = rj.make_scene(length_um=4.0)
-    for name, column in (("N0_J_s", 1), ("sigma_nm", 4)):
-        fd = []
-        for h in (1e-2, 5e-3):
-            p = float(getattr(scene, name))
-            obs = rj.sweep(scene, {"k_N_m": [2.0, 1.4], name: [p * np.exp(-h), p * np.exp(h)]}).observables
-            fd.append(np.stack([np.diff(np.log(obs.smooth_wavelength_nm), axis=1)[:, 0],
-                                np.diff(np.log(obs.smooth_amplitude_nm), axis=1)[:, 0]], axis=1) / (2 * h))
-        np.testing.assert_allclose(fd[0], fd[1], rtol=0.04, err_msg=f"{name}: FD not converged")
-        reference = 0.5 * (fd[0] + fd[1])
-        ad = np.stack([e.wavelength[:, column], e.amplitude[:, column]], axis=1)
-        np.testing.assert_allclose(ad, reference, rtol=0.05, err_msg=name)
+    # from these by the symmetries tested above. In float64: in float32 the forward map is rough on
+    # the scale of these FD steps (FD over ln σ at 1e-2 and 5e-3 differed by 4.6 %).
+    with jax.enable_x64(True):
+        scene = rj.make_scene(length_um=4.0)
+        e = rj.elasticities(scene, {"k_N_m": [2.0, 1.4]})
+        for name, column in (("N0_J_s", 1), ("sigma_nm", 4)):
+            fd = []
+            for h in (1e-2, 5e-3):
+                p = float(getattr(scene, name))
+                obs = rj.sweep(scene, {"k_N_m": [2.0, 1.4], name: [p * np.exp(-h), p * np.exp(h)]}).observables
+                fd.append(np.stack([np.diff(np.log(obs.smooth_wavelength_nm), axis=1)[:, 0],
+                                    np.diff(np.log(obs.smooth_amplitude_nm), axis=1)[:, 0]], axis=1) / (2 * h))
+            _compare(e, fd, name, column)
+
+
+def _compare(e, fd, name, column):
+    """FD at two steps agree within 4 % (converged); AD within 5 % of their mean."""
+    np.testing.assert_allclose(fd[0], fd[1], rtol=0.04, err_msg=f"{name}: FD not converged")
+    reference = 0.5 * (fd[0] + fd[1])
+    ad = np.stack([e.wavelength[:, column], e.amplitude[:, column]], axis=1)
+    np.testing.assert_allclose(ad, reference, rtol=0.05, err_msg=name)
