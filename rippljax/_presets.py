@@ -5,14 +5,14 @@ Worst error of λ and A over figure 3(a), Γ = 0.58 (near Γ_c) and bumps
 float64 (itself converged to ≈ 0.02 %), and the figure-3(a) warm time
 (docs/sections/accuracy.md has the measured table):
 
-- fast: Δs = 0.2σ, Δx = 0.4σ, two Newton iterations: ≈ 1 % (the amplitude
-  near Γ_c), ≈ 15× less time than default. For forward runs and sweeps: its
+- fast: Δs = 0.2σ, Δx = 0.4σ, two Newton iterations: 0.97 % (the amplitude
+  near Γ_c), 17× less time than default; Γ_c comes out 1.2 % high. For forward runs and sweeps: its
   forward map is rough on the scale of a 1 % parameter change, so its
   gradients do not match finite differences (use default or precise to
   differentiate or fit).
-- default: Δs = 0.02σ, Δx = 0.04σ: 0.007 % (at the reference's floor).
+- default: Δs = 0.02σ, Δx = 0.04σ: 0.009 % (at the reference's floor).
 - precise: Δs = 0.01σ, Δx = 0.02σ in float64: within the reference's own
-  uncertainty; 1.6× the time of default in float32.
+  uncertainty; 3× the time of default in float32.
 
 The dynamic tip's steps are bounded (0.1σ, 0.2σ), so it has presets of its own.
 """
