@@ -276,6 +276,24 @@ def _mean_offset(Pw, Qw, xa, dx, x_start, x_end, s_start, s_end):
     return jnp.where(positive, total / jnp.where(positive, span, 1.0), 0.0)
 
 
+def _split(value):
+    """value = hi + lo with hi of few mantissa bits (no gradient) and lo carrying the gradient.
+
+    An integer below 2^17 times hi is then exact, so n·Δs - a·dx can be formed
+    without the rounding of the two products (each ~200σ: float32 keeps them to
+    1.5e-5σ, i.e. 1e-3 of a support step). The mask is applied to the bits, so no
+    algebraic simplification can undo it.
+    """
+    v = lax.stop_gradient(value)
+    if v.dtype == jnp.float32:
+        bits = lax.bitcast_convert_type(v, jnp.uint32) & jnp.uint32(0xFFFE0000)  # 6 mantissa bits
+        hi = lax.bitcast_convert_type(bits, jnp.float32)
+    else:
+        bits = lax.bitcast_convert_type(v, jnp.uint64) & jnp.uint64(0xFFFFFFFFF0000000)  # 24 mantissa bits
+        hi = lax.bitcast_convert_type(bits, v.dtype)
+    return hi, value - hi
+
+
 def solve_line(scene: Scene, solver, layout: Layout) -> LineResult:
     """Run one line. ``layout`` is static; every number in ``scene`` may be traced."""
     dtype = jnp.result_type(float)
@@ -291,18 +309,37 @@ def solve_line(scene: Scene, solver, layout: Layout) -> LineResult:
     record = scene.outputs.per_step
     event = solver.event_consistent
 
+    ds_hi, ds_lo = _split(ds)
+    dx_hi, dx_lo = _split(dx)
+
     def window_at(position):
         a = jnp.clip(jnp.floor((position - x0) / dx).astype(jnp.int32) - n_behind, 0, G - Wn)
         return a, x0 + a * dx
 
+    # Local coordinates: inside a step every position is measured from the window's
+    # first node (xa = x0 + a·dx), and positions carried between steps are measured
+    # from the last window's first node. Absolute positions are ~200σ on a 10 µm
+    # line, where float32 resolves 1.5e-5σ, ~1e-3 of the step Δs = 0.02σ; φ(ξ) - s,
+    # ξ - s and the Hermite cell coordinate were differences of such numbers, and
+    # their rounding made the float32 forward map rough in the parameters.
+    def support_local(n, a):
+        """n·Δs - (x0 + a·dx), without rounding the two products."""
+        nf, af = n.astype(dtype), a.astype(dtype)
+        return (nf * ds_hi - af * dx_hi) + (nf * ds_lo - af * dx_lo) - x0
+
     def step(state, n):
-        carry, pending_pos, pending_w = state
+        carry, pending_pos, pending_w, a_prev, guess_prev = state
         sg = lax.stop_gradient
-        s0 = n.astype(dtype) * ds
+        # the window, from the tip's carried position (local to the last window)
+        a = jnp.clip(a_prev + jnp.floor(guess_prev / dx).astype(jnp.int32) - n_behind, 0, G - Wn)
+        shift = (a_prev - a).astype(dtype) * dx
+        xa = x0 + a * dx  # absolute, for the outputs only
+        s0 = support_local(n, a)
         s1 = s0 + ds
-        guess = sg(carry.tip_guess)
-        a, xa = window_at(guess)
-        xn = xa + idx * dx
+        guess = sg(guess_prev + shift)
+        x_org = jnp.zeros((), dtype)  # the Hermite origin: the window's first node
+        pending_pos = pending_pos + shift
+        xn = idx * dx
         u = xn - guess
 
         def kernel_at(c):
@@ -322,18 +359,18 @@ def solve_line(scene: Scene, solver, layout: Layout) -> LineResult:
         Pw, Qw = Gamma * Pw_hat, Gamma * Qw_hat
 
         # 1. the fold of the branch the tip rides (where φ' first turns negative ahead)
-        found_now, x_fold_now = _fold(sg(Pw), sg(Qw), sg(xa), sg(dx), guess, idx)
+        found_now, x_fold_now = _fold(sg(Pw), sg(Qw), sg(x_org), sg(dx), guess, idx)
 
         # 2. the tip's equilibrium at s0 on that branch; if the branch has already
         #    vanished the bracket pins the tip at the fold and step 3 slips at once
-        tip_hat = _newton_bracketed(sg(Pw), sg(Qw), sg(xa), sg(dx), sg(s0), guess - 2 * sg(dx), x_fold_now, guess, iters)
-        tip = _implicit(Pw, Qw, xa, dx, tip_hat, s0)
+        tip_hat = _newton_bracketed(sg(Pw), sg(Qw), sg(x_org), sg(dx), sg(s0), guess - 2 * sg(dx), x_fold_now, guess, iters)
+        tip = _implicit(Pw, Qw, x_org, dx, tip_hat, s0)
         if event:
             # A fold the last step's prediction just missed: the branch is gone at s0
             # and the tip sits at its fold (no root, so no implicit tangent); θ < 0 below
             # then moves the slip back into the last step, continuously.
-            fold_now = _implicit_fold(Pw, Qw, xa, dx, x_fold_now, found_now)
-            missed = found_now & (sg(x_fold_now + hermite(Pw, Qw, xa, dx, x_fold_now)[0]) < s0)
+            fold_now = _implicit_fold(Pw, Qw, x_org, dx, x_fold_now, found_now)
+            missed = found_now & (sg(x_fold_now + hermite(Pw, Qw, x_org, dx, x_fold_now)[0]) < s0)
             tip = jnp.where(missed, fold_now, tip)
 
         # 3. does the branch vanish within the step? φ at the fold point is linear in s
@@ -345,15 +382,15 @@ def solve_line(scene: Scene, solver, layout: Layout) -> LineResult:
         def fold_test(S1, S2):
             """The fields if the step deposits (S1, S2); the fold, whether it falls in the step, θ."""
             Pe, Qe = Pw + Gamma * ds * S1, Qw + Gamma * ds * S2
-            found, x_fold = _fold(sg(Pe), sg(Qe), sg(xa), sg(dx), tip_hat, idx)
-            x_fold = _implicit_fold(Pe, Qe, xa, dx, x_fold, found)
-            fold = found & (x_fold + hermite(Pe, Qe, xa, dx, x_fold)[0] < s1)
+            found, x_fold = _fold(sg(Pe), sg(Qe), sg(x_org), sg(dx), tip_hat, idx)
+            x_fold = _implicit_fold(Pe, Qe, x_org, dx, x_fold, found)
+            fold = found & (x_fold + hermite(Pe, Qe, x_org, dx, x_fold)[0] < s1)
             if not event:
                 return fold, x_fold, jnp.ones((), dtype)
 
             def theta_at(xf):
-                p_start = xf + hermite(Pw, Qw, xa, dx, xf)[0]
-                p_end = xf + hermite(Pe, Qe, xa, dx, xf)[0]
+                p_start = xf + hermite(Pw, Qw, x_org, dx, xf)[0]
+                p_end = xf + hermite(Pe, Qe, x_org, dx, xf)[0]
                 ahead = p_start - s0
                 behind = jnp.maximum(s1 - p_end, 0.0)
                 rate = ahead + behind
@@ -371,7 +408,7 @@ def solve_line(scene: Scene, solver, layout: Layout) -> LineResult:
                 # where φ_θ' = 0: θ is then stationary in it, and a fold instant at
                 # θ → 0 equals the last step's test at θ = 1 (no jump between them)
                 th = sg(theta)
-                xf = _polish_fold(sg(Pw + th * (Pe - Pw)), sg(Qw + th * (Qe - Qw)), sg(xa), sg(dx),
+                xf = _polish_fold(sg(Pw + th * (Pe - Pw)), sg(Qw + th * (Qe - Qw)), sg(x_org), sg(dx),
                                   sg(x_fold), sg(x_fold) - 2 * sg(dx), sg(x_fold) + 2 * sg(dx))
                 x_fold = jnp.where(fold, xf, x_fold)
                 theta = theta_at(x_fold)
@@ -380,9 +417,9 @@ def solve_line(scene: Scene, solver, layout: Layout) -> LineResult:
         def end_root(S1, S2, theta, hi):
             """The fields at the fold instant (s1 without a fold) and the end-of-step root on the branch."""
             Pl, Ql = Pw + theta * Gamma * ds * S1, Qw + theta * Gamma * ds * S2
-            slope = 1.0 + hermite(Pl, Ql, xa, dx, tip_hat)[1]
+            slope = 1.0 + hermite(Pl, Ql, x_org, dx, tip_hat)[1]
             predicted = tip_hat + ds / jnp.maximum(sg(slope), 1e-6)
-            stay_hat = _newton_bracketed(sg(Pl), sg(Ql), sg(xa), sg(dx), sg(s1), tip_hat, hi, predicted, iters)
+            stay_hat = _newton_bracketed(sg(Pl), sg(Ql), sg(x_org), sg(dx), sg(s1), tip_hat, hi, predicted, iters)
             return Pl, Ql, stay_hat
 
         def mean_deposit_point(S1, S2, fold, x_fold, theta):
@@ -394,9 +431,9 @@ def solve_line(scene: Scene, solver, layout: Layout) -> LineResult:
             # at the tip; second pass: the test redone with the deposit at that mean.
             s_star = s0 + theta * ds
             Pl, Ql, stay_hat = end_root(S1, S2, theta, x_fold)
-            stay = _implicit(Pl, Ql, xa, dx, stay_hat, s1)
+            stay = _implicit(Pl, Ql, x_org, dx, stay_hat, s1)
             x_end = jnp.where(fold, x_fold, stay)
-            return tip + _mean_offset(Pl, Ql, xa, dx, tip, x_end, s0, s_star)
+            return tip + _mean_offset(Pl, Ql, x_org, dx, tip, x_end, s0, s_star)
 
         S1t, S2t = kernel_at(tip)
 
@@ -411,7 +448,7 @@ def solve_line(scene: Scene, solver, layout: Layout) -> LineResult:
             fold, x_fold, theta = fold_test(S1, S2)
         s_star = s0 + theta * ds  # the fold instant (s1 for the quasistatic tracker)
         Pl, Ql, stay_hat = end_root(S1, S2, theta, x_fold)
-        landing = _landing(Pl, Ql, xa, dx, xn, s_star, x_fold, idx, iters)
+        landing = _landing(Pl, Ql, x_org, dx, xn, s_star, x_fold, idx, iters)
         next_guess = jnp.where(fold, sg(landing), stay_hat)
 
         # 4. deposits: θΔs at the deposit point (the fields the fold test used); the rest
@@ -422,8 +459,8 @@ def solve_line(scene: Scene, solver, layout: Layout) -> LineResult:
             # the rest of the step on the landing branch, at its mean position there
             rest = jnp.where(fold, (1.0 - theta) * ds, 0.0)
             Pl, Ql = Pw + theta * Gamma * ds * S1, Qw + theta * Gamma * ds * S2
-            slope_l = 1.0 + hermite(Pl, Ql, xa, dx, landing)[1]
-            inside = (landing > xa) & (landing < xa + (Wn - 1) * dx)
+            slope_l = 1.0 + hermite(Pl, Ql, x_org, dx, landing)[1]
+            inside = (landing > 0) & (landing < (Wn - 1) * dx)
             slope_l = jnp.where(inside, slope_l, 1.0)  # beyond the window the surface is flat
             pending_pos = landing + 0.5 * rest / jnp.maximum(slope_l, 0.1)
             pending_w = rest
@@ -433,9 +470,9 @@ def solve_line(scene: Scene, solver, layout: Layout) -> LineResult:
         # landing is within MIN_SLIP of the tip is a near-tangency resolved by
         # rounding (float32 at large s), not a slip, so it is not counted.
         slip = fold & (landing - tip_hat > MIN_SLIP)
-        new = record_slip(carry._replace(dW=dW, d2W=d2W, tip_guess=next_guess), slip, landing, L)
-        out = (tip, s0) if record else None
-        return (new, pending_pos, pending_w), out
+        new = record_slip(carry._replace(dW=dW, d2W=d2W, tip_guess=xa + next_guess), slip, xa + landing, L)
+        out = (xa + tip, n.astype(dtype) * ds) if record else None
+        return (new, pending_pos, pending_w, a, next_guess), out
 
     zero = jnp.zeros((), dtype)
     init = Carry(
@@ -456,10 +493,12 @@ def solve_line(scene: Scene, solver, layout: Layout) -> LineResult:
         return lax.scan(step, carry, steps)
 
     steps = jnp.arange(n_steps).reshape(-1, CHUNK)
-    (final, pending_pos, pending_w), per_step = lax.scan(chunk, (init, zero, zero), steps)
-    if event:  # the last step's landing deposit, if it slipped
-        b, xb = window_at(lax.stop_gradient(pending_pos))
-        S1b, S2b = kernel_d1_d2(xb + idx * dx - pending_pos, alpha)
+    a_init, xa_init = window_at(zero)
+    state0 = (init, zero, zero, a_init, zero - xa_init)
+    (final, pending_pos, pending_w, a_last, _), per_step = lax.scan(chunk, state0, steps)
+    if event:  # the last step's landing deposit, if it slipped (pending_pos is local to window a_last)
+        b = jnp.clip(a_last + jnp.floor(lax.stop_gradient(pending_pos) / dx).astype(jnp.int32) - n_behind, 0, G - Wn)
+        S1b, S2b = kernel_d1_d2((b - a_last).astype(dtype) * dx + idx * dx - pending_pos, alpha)
         final = final._replace(
             dW=lax.dynamic_update_slice(final.dW, lax.dynamic_slice(final.dW, (b,), (Wn,)) + pending_w * S1b, (b,)),
             d2W=lax.dynamic_update_slice(final.d2W, lax.dynamic_slice(final.d2W, (b,), (Wn,)) + pending_w * S2b, (b,)),
