@@ -37,8 +37,8 @@ def test_elasticity_values_are_the_sweep_values(elasticities):
 
 def test_elasticities_match_finite_differences():
     # away from the critical values (Γ 0.6 and 0.86); along Γ (N0) and σ — the other three follow
-    # from these by the symmetries tested above. In float64: in float32 the forward map is rough on
-    # the scale of these FD steps (FD over ln σ at 1e-2 and 5e-3 differed by 4.6 %).
+    # from these by the symmetries tested above. In float64, so the FD quotients keep their digits
+    # (in float32, before the solver's local coordinates, FD over ln σ at 1e-2 and 5e-3 differed by 4.6 %).
     with jax.enable_x64(True):
         scene = rj.make_scene(length_um=4.0)
         e = rj.elasticities(scene, {"k_N_m": [2.0, 1.4]})

@@ -411,10 +411,10 @@ def fit_profile(m: ImageMeasurement, *, v_um_s: float, fix: dict | None = None, 
                 degree: int = 1, max_iter: int = 15, solver=None, source: str = "") -> ProfileFit:
     """Fit the simulator to the rippled lines of ``m`` (see the module docstring).
 
-    Runs in float64 (``jax.enable_x64`` inside; the global setting is left alone):
-    in float32 the simulated statistics of a 10 µm line are rough on the scale of
-    the FD step (the slope of A over ln N0 scatters by ±30 % from one 1e-3 step
-    to the next), so the FD Jacobian would be rounding noise.
+    Runs in float64 (``jax.enable_x64`` inside; the global setting is left alone),
+    so the FD Jacobian is clear of rounding. (Before the solver moved to
+    window-local coordinates, float32 statistics of a 10 µm line were rough at
+    the FD step: the slope of A over ln N0 scattered by ±30 % per 1e-3 step.)
     """
     import jax
 
