@@ -320,7 +320,7 @@ def solve_dynamic_line(scene: Scene, tip_model: DynamicTip, layout: Layout, reco
 
     zero = jnp.zeros((), dtype)
     values = dict(
-        dW=jnp.zeros(G, dtype), d2W=jnp.zeros(G, dtype), tip_guess=None,
+        dW=jnp.zeros(G, dtype), d2W=jnp.zeros(G, dtype),
         n_slips=jnp.zeros((), jnp.int32), last_landing=zero, steady_first=zero, steady_last=zero,
         steady_count=jnp.zeros((), jnp.int32), taper_sum=zero, taper_spacing_sum=zero,
     )

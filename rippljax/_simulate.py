@@ -89,7 +89,7 @@ def simulation_from_line(scene: Scene, raw, slips: Carry) -> Simulation:
         scene=scene,
         x_nm=raw.xi * sigma,
         height_nm=scene.height_scale_nm * raw.W_hat,
-        slips=slips._replace(dW=None, d2W=None, tip_guess=None),
+        slips=slips._replace(dW=None, d2W=None),
         tip_nm=tip_nm,
         support_nm=support_nm,
         time_s=time_s,

@@ -111,7 +111,6 @@ def layout_for(length_over_sigma: float, solver) -> Layout:
 class Carry(NamedTuple):
     dW: jax.Array  # Ŵ' on the grid
     d2W: jax.Array  # Ŵ'' on the grid
-    tip_guess: jax.Array
     n_slips: jax.Array
     last_landing: jax.Array
     steady_first: jax.Array
@@ -312,9 +311,9 @@ def solve_line(scene: Scene, solver, layout: Layout) -> LineResult:
     ds_hi, ds_lo = _split(ds)
     dx_hi, dx_lo = _split(dx)
 
-    def window_at(position):
-        a = jnp.clip(jnp.floor((position - x0) / dx).astype(jnp.int32) - n_behind, 0, G - Wn)
-        return a, x0 + a * dx
+    def window_after(a_ref, local):
+        """The window for a position given relative to window a_ref's first node."""
+        return jnp.clip(a_ref + jnp.floor(local / dx).astype(jnp.int32) - n_behind, 0, G - Wn)
 
     # Local coordinates: inside a step every position is measured from the window's
     # first node (xa = x0 + a·dx), and positions carried between steps are measured
@@ -331,13 +330,13 @@ def solve_line(scene: Scene, solver, layout: Layout) -> LineResult:
         carry, pending_pos, pending_w, a_prev, guess_prev = state
         sg = lax.stop_gradient
         # the window, from the tip's carried position (local to the last window)
-        a = jnp.clip(a_prev + jnp.floor(guess_prev / dx).astype(jnp.int32) - n_behind, 0, G - Wn)
+        a = window_after(a_prev, guess_prev)
         shift = (a_prev - a).astype(dtype) * dx
         xa = x0 + a * dx  # absolute, for the outputs only
         s0 = support_local(n, a)
         s1 = s0 + ds
         guess = sg(guess_prev + shift)
-        x_org = jnp.zeros((), dtype)  # the Hermite origin: the window's first node
+        x_org = jnp.zeros((), dtype)  # the Hermite origin: the window's first node (a constant)
         pending_pos = pending_pos + shift
         xn = idx * dx
         u = xn - guess
@@ -359,11 +358,11 @@ def solve_line(scene: Scene, solver, layout: Layout) -> LineResult:
         Pw, Qw = Gamma * Pw_hat, Gamma * Qw_hat
 
         # 1. the fold of the branch the tip rides (where φ' first turns negative ahead)
-        found_now, x_fold_now = _fold(sg(Pw), sg(Qw), sg(x_org), sg(dx), guess, idx)
+        found_now, x_fold_now = _fold(sg(Pw), sg(Qw), x_org, sg(dx), guess, idx)
 
         # 2. the tip's equilibrium at s0 on that branch; if the branch has already
         #    vanished the bracket pins the tip at the fold and step 3 slips at once
-        tip_hat = _newton_bracketed(sg(Pw), sg(Qw), sg(x_org), sg(dx), sg(s0), guess - 2 * sg(dx), x_fold_now, guess, iters)
+        tip_hat = _newton_bracketed(sg(Pw), sg(Qw), x_org, sg(dx), sg(s0), guess - 2 * sg(dx), x_fold_now, guess, iters)
         tip = _implicit(Pw, Qw, x_org, dx, tip_hat, s0)
         if event:
             # A fold the last step's prediction just missed: the branch is gone at s0
@@ -382,7 +381,7 @@ def solve_line(scene: Scene, solver, layout: Layout) -> LineResult:
         def fold_test(S1, S2):
             """The fields if the step deposits (S1, S2); the fold, whether it falls in the step, θ."""
             Pe, Qe = Pw + Gamma * ds * S1, Qw + Gamma * ds * S2
-            found, x_fold = _fold(sg(Pe), sg(Qe), sg(x_org), sg(dx), tip_hat, idx)
+            found, x_fold = _fold(sg(Pe), sg(Qe), x_org, sg(dx), tip_hat, idx)
             x_fold = _implicit_fold(Pe, Qe, x_org, dx, x_fold, found)
             fold = found & (x_fold + hermite(Pe, Qe, x_org, dx, x_fold)[0] < s1)
             if not event:
@@ -408,7 +407,7 @@ def solve_line(scene: Scene, solver, layout: Layout) -> LineResult:
                 # where φ_θ' = 0: θ is then stationary in it, and a fold instant at
                 # θ → 0 equals the last step's test at θ = 1 (no jump between them)
                 th = sg(theta)
-                xf = _polish_fold(sg(Pw + th * (Pe - Pw)), sg(Qw + th * (Qe - Qw)), sg(x_org), sg(dx),
+                xf = _polish_fold(sg(Pw + th * (Pe - Pw)), sg(Qw + th * (Qe - Qw)), x_org, sg(dx),
                                   sg(x_fold), sg(x_fold) - 2 * sg(dx), sg(x_fold) + 2 * sg(dx))
                 x_fold = jnp.where(fold, xf, x_fold)
                 theta = theta_at(x_fold)
@@ -419,7 +418,7 @@ def solve_line(scene: Scene, solver, layout: Layout) -> LineResult:
             Pl, Ql = Pw + theta * Gamma * ds * S1, Qw + theta * Gamma * ds * S2
             slope = 1.0 + hermite(Pl, Ql, x_org, dx, tip_hat)[1]
             predicted = tip_hat + ds / jnp.maximum(sg(slope), 1e-6)
-            stay_hat = _newton_bracketed(sg(Pl), sg(Ql), sg(x_org), sg(dx), sg(s1), tip_hat, hi, predicted, iters)
+            stay_hat = _newton_bracketed(sg(Pl), sg(Ql), x_org, sg(dx), sg(s1), tip_hat, hi, predicted, iters)
             return Pl, Ql, stay_hat
 
         def mean_deposit_point(S1, S2, fold, x_fold, theta):
@@ -435,9 +434,7 @@ def solve_line(scene: Scene, solver, layout: Layout) -> LineResult:
             x_end = jnp.where(fold, x_fold, stay)
             return tip + _mean_offset(Pl, Ql, x_org, dx, tip, x_end, s0, s_star)
 
-        S1t, S2t = kernel_at(tip)
-
-        S1, S2 = S1t, S2t
+        S1, S2 = kernel_at(tip)
         fold, x_fold, theta = fold_test(S1, S2)
         if event and DEPOSIT_MEAN:
             # second pass: the test redone with the deposit at the mean position.
@@ -458,7 +455,6 @@ def solve_line(scene: Scene, solver, layout: Layout) -> LineResult:
         if event:
             # the rest of the step on the landing branch, at its mean position there
             rest = jnp.where(fold, (1.0 - theta) * ds, 0.0)
-            Pl, Ql = Pw + theta * Gamma * ds * S1, Qw + theta * Gamma * ds * S2
             slope_l = 1.0 + hermite(Pl, Ql, x_org, dx, landing)[1]
             inside = (landing > 0) & (landing < (Wn - 1) * dx)
             slope_l = jnp.where(inside, slope_l, 1.0)  # beyond the window the surface is flat
@@ -470,7 +466,7 @@ def solve_line(scene: Scene, solver, layout: Layout) -> LineResult:
         # landing is within MIN_SLIP of the tip is a near-tangency resolved by
         # rounding (float32 at large s), not a slip, so it is not counted.
         slip = fold & (landing - tip_hat > MIN_SLIP)
-        new = record_slip(carry._replace(dW=dW, d2W=d2W, tip_guess=xa + next_guess), slip, xa + landing, L)
+        new = record_slip(carry._replace(dW=dW, d2W=d2W), slip, xa + landing, L)
         out = (xa + tip, n.astype(dtype) * ds) if record else None
         return (new, pending_pos, pending_w, a, next_guess), out
 
@@ -478,7 +474,6 @@ def solve_line(scene: Scene, solver, layout: Layout) -> LineResult:
     init = Carry(
         dW=jnp.zeros(G, dtype),
         d2W=jnp.zeros(G, dtype),
-        tip_guess=zero,
         n_slips=jnp.zeros((), jnp.int32),
         last_landing=zero,
         steady_first=zero,
@@ -493,11 +488,12 @@ def solve_line(scene: Scene, solver, layout: Layout) -> LineResult:
         return lax.scan(step, carry, steps)
 
     steps = jnp.arange(n_steps).reshape(-1, CHUNK)
-    a_init, xa_init = window_at(zero)
-    state0 = (init, zero, zero, a_init, zero - xa_init)
+    # the tip starts at ξ = 0, i.e. at -x0 from the grid's first node
+    a_init = window_after(0, -x0)
+    state0 = (init, zero, zero, a_init, -x0 - a_init * dx)
     (final, pending_pos, pending_w, a_last, _), per_step = lax.scan(chunk, state0, steps)
     if event:  # the last step's landing deposit, if it slipped (pending_pos is local to window a_last)
-        b = jnp.clip(a_last + jnp.floor(lax.stop_gradient(pending_pos) / dx).astype(jnp.int32) - n_behind, 0, G - Wn)
+        b = window_after(a_last, lax.stop_gradient(pending_pos))
         S1b, S2b = kernel_d1_d2((b - a_last).astype(dtype) * dx + idx * dx - pending_pos, alpha)
         final = final._replace(
             dW=lax.dynamic_update_slice(final.dW, lax.dynamic_slice(final.dW, (b,), (Wn,)) + pending_w * S1b, (b,)),
