@@ -20,7 +20,10 @@ class Simulation(eqx.Module):
     from 0 to length_um, with a margin of GRID_MARGIN = 10.5σ on each side). tip_nm, support_nm,
     time_s, lateral_force_nN: per-step records, ``None`` unless the scene's
     outputs ask for them. slips: slip statistics in dimensionless units, which
-    :func:`rippljax.observables` turns into λ and the slip count.
+    :func:`rippljax.observables` turns into λ and the slip count. complete:
+    whether the support reached the line's end (the smooth tracker ends each
+    slipping step at the slip, so its scan holds spare steps; a line that used
+    them all up would end short, and its observables would not be the line's).
     """
 
     scene: Scene
@@ -31,6 +34,7 @@ class Simulation(eqx.Module):
     support_nm: jax.Array | None = None
     time_s: jax.Array | None = None
     lateral_force_nN: jax.Array | None = None
+    complete: jax.Array | bool = True
 
 
 #: Shortest line (σ): its steady part, the middle 60 %, then spans 3σ (75 grid nodes).
@@ -94,4 +98,12 @@ def simulation_from_line(scene: Scene, raw, slips: Carry) -> Simulation:
         support_nm=support_nm,
         time_s=time_s,
         lateral_force_nN=force,
+        complete=_reached_end(raw, scene),
     )
+
+
+def _reached_end(raw, scene):
+    support_end = getattr(raw, "support_end", None)
+    if support_end is None:  # drivers with a fixed step (the dynamic tip) always reach it
+        return jnp.asarray(True)
+    return support_end >= scene.length_over_sigma * (1.0 - 1e-5)

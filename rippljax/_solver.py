@@ -9,8 +9,9 @@ and the tip position ξ. Each step of the support s → s + Δs
    implicit-function step, so it is the exact dξ = -∂φ/φ');
 2. looks ahead on the tip's rising branch of φ for the fold φ* (where φ' = 0);
 3. if the branch vanishes inside the step, locates the fold instant s* and
-   the landing point ξ_L (where φ next rises through s*), and splits the step's
-   deposit between the old and the new position;
+   the landing point ξ_L (where φ next rises through s*), and ends the step
+   there: the next step starts at s* from ξ_L, so each ripple period is stepped
+   from its own slip;
 4. deposits the kernel of eq. (1) in a window around the tip only.
 
 Two trackers share this loop. :class:`SmoothTracker` locates the fold *within*
@@ -53,6 +54,12 @@ FOLD_REFINE = 2
 DEPOSIT_MEAN = True
 #: Shortest jump (σ) counted as a slip.
 MIN_SLIP = 1.0
+#: Shortest jump (σ) at which a slipping step ends at the fold instant (see the step's deposit).
+MIN_RESTART_JUMP = 0.05
+#: Support travelled (σ) between two folds, at least, for sizing the scan: slips are
+#: λ ≥ λ_c ≈ 4.4σ apart; near Γ_c the sub-σ jumps before the first slips came 5.9σ apart.
+#: A line that still runs out of steps ends short, and ``Simulation.complete`` says so.
+MIN_FOLD_SPACING = 4.0
 
 
 class SmoothTracker(eqx.Module):
@@ -88,24 +95,34 @@ SOLVERS = {"smooth": SmoothTracker, "quasistatic": QuasistaticTracker}
 
 
 class Layout(NamedTuple):
-    """Static array sizes of one line (shapes must be known to ``jit``)."""
+    """Static array sizes of one line (shapes must be known to ``jit``).
+
+    n_steps: scan length; n_support_steps: L / Δs (the support step is
+    L / n_support_steps). They are equal unless the tracker restarts its steps
+    at each slip, which takes one extra, partial step per slip.
+    """
 
     n_steps: int
     n_nodes: int
     n_behind: int
     n_window: int
+    n_support_steps: int
 
 
 def layout_for(length_over_sigma: float, solver) -> Layout:
     """Array sizes for a line of the given length (in σ) at the solver's resolution."""
     L = float(length_over_sigma)
-    n_steps = CHUNK * max(1, math.ceil(L / solver.support_step / CHUNK))
+    n_support = CHUNK * max(1, math.ceil(L / solver.support_step / CHUNK))
+    n_steps = n_support
+    if getattr(solver, "event_consistent", False):
+        # one partial step per fold; folds are at least MIN_FOLD_SPACING apart in support
+        n_steps = n_support + math.ceil(L / MIN_FOLD_SPACING) + 8
     n_nodes = math.ceil((L + 2 * GRID_MARGIN) / solver.grid_step) + 1
     n_behind = math.ceil(WINDOW_BEHIND / solver.grid_step)
     n_window = n_behind + math.ceil(WINDOW_AHEAD / solver.grid_step) + 1
     if n_window > n_nodes:
         n_nodes = n_window
-    return Layout(n_steps, n_nodes, n_behind, n_window)
+    return Layout(n_steps, n_nodes, n_behind, n_window, n_support)
 
 
 class Carry(NamedTuple):
@@ -128,6 +145,7 @@ class LineResult(NamedTuple):
     carry: Carry
     tip: jax.Array | None
     support: jax.Array | None
+    support_end: jax.Array  # σ; equals L unless the line ran out of steps
 
 
 def _newton_bracketed(Pw, Qw, xa, dx, target, lo, hi, guess, iterations):
@@ -244,7 +262,12 @@ def _landing(Pw, Qw, xa, dx, xn, target, after, idx, iterations):
     """Where φ next rises through ``target`` beyond ``after``; ξ = target if past the window."""
     phi = xn + Pw
     phi_prev = jnp.concatenate([phi[:1], phi[:-1]])
-    cross = (xn > after) & (phi >= target) & (phi_prev < target)
+    # The first node past the fold is on the falling branch (φ' < 0), where φ is below
+    # s* by only φ''δ²/2; rounding can put it above, which read as a landing at the
+    # fold itself (a jump of zero, seen in float32). A rise through s* needs φ' > 0
+    # at the node unless the whole cell lies past the fold.
+    rising = (1.0 + Qw > 0.0) | (jnp.concatenate([xn[:1], xn[:-1]]) > after)
+    cross = (xn > after) & (phi >= target) & (phi_prev < target) & rising
     found = jnp.any(cross)
     j = jnp.clip(jnp.argmax(cross), 1, Pw.shape[0] - 1)
     lo, hi = xn[j - 1], xn[j]
@@ -299,8 +322,8 @@ def solve_line(scene: Scene, solver, layout: Layout) -> LineResult:
     Gamma = jnp.asarray(scene.Gamma, dtype)
     alpha = jnp.asarray(scene.alpha, dtype)
     L = jnp.asarray(scene.length_over_sigma, dtype)
-    n_steps, G, n_behind, Wn = layout
-    ds = L / n_steps
+    n_steps, G, n_behind, Wn, n_support = layout
+    ds = L / n_support
     x0 = -jnp.asarray(GRID_MARGIN, dtype)
     dx = (L + 2 * GRID_MARGIN) / (G - 1)
     idx = jnp.arange(Wn)
@@ -308,6 +331,7 @@ def solve_line(scene: Scene, solver, layout: Layout) -> LineResult:
     record = scene.outputs.per_step
     event = solver.event_consistent
 
+    unit = lax.stop_gradient(L) / lax.stop_gradient(L)  # 1.0 exactly (L > 0), opaque to XLA
     ds_hi, ds_lo = _split(ds)
     dx_hi, dx_lo = _split(dx)
 
@@ -327,17 +351,27 @@ def solve_line(scene: Scene, solver, layout: Layout) -> LineResult:
         return (nf * ds_hi - af * dx_hi) + (nf * ds_lo - af * dx_lo) - x0
 
     def step(state, n):
-        carry, pending_pos, pending_w, a_prev, guess_prev = state
+        # n_full full steps and the partial ones' total `extra` make the support:
+        # s = n_full·Δs + extra (two terms, so n_full·Δs stays exact in float32)
+        carry, n_full, extra, a_prev, guess_prev, window_dW, window_d2W = state
         sg = lax.stop_gradient
+        # The last step's window goes back into the fields first, so that every read
+        # of the fields in this step comes after their one write. (Written at the end
+        # of the step instead, the write waited on reads that XLA had fused into the
+        # landing search and the roots, and it copied both fields every step: 1.8x the time.)
+        dW_all = lax.dynamic_update_slice(carry.dW, window_dW, (a_prev,))
+        d2W_all = lax.dynamic_update_slice(carry.d2W, window_d2W, (a_prev,))
         # the window, from the tip's carried position (local to the last window)
         a = window_after(a_prev, guess_prev)
         shift = (a_prev - a).astype(dtype) * dx
         xa = x0 + a * dx  # absolute, for the outputs only
-        s0 = support_local(n, a)
-        s1 = s0 + ds
+        s0 = support_local(n_full, a) + extra
+        s_abs = n_full.astype(dtype) * ds + extra
+        # the line ends at s = L: the last step is cut there, later ones advance nothing
+        ds_n = jnp.clip(L - s_abs, 0.0, ds)
+        s1 = s0 + ds_n
         guess = sg(guess_prev + shift)
         x_org = jnp.zeros((), dtype)  # the Hermite origin: the window's first node (a constant)
-        pending_pos = pending_pos + shift
         xn = idx * dx
         u = xn - guess
 
@@ -347,15 +381,12 @@ def solve_line(scene: Scene, solver, layout: Layout) -> LineResult:
             # NaN profiles for a tip lagging by tens of σ; it was measured no faster.)
             return kernel_d1_d2(u - (c - guess), alpha)
 
-        Pw_hat = lax.dynamic_slice(carry.dW, (a,), (Wn,))
-        Qw_hat = lax.dynamic_slice(carry.d2W, (a,), (Wn,))
-        if event:
-            # the last step's deposit on its landing branch, made here in this step's
-            # window (one read and one write of the fields per step)
-            Sp1, Sp2 = kernel_at(pending_pos)
-            Pw_hat = Pw_hat + pending_w * Sp1
-            Qw_hat = Qw_hat + pending_w * Sp2
-        Pw, Qw = Gamma * Pw_hat, Gamma * Qw_hat
+        Pw_hat = lax.dynamic_slice(dW_all, (a,), (Wn,))
+        Qw_hat = lax.dynamic_slice(d2W_all, (a,), (Wn,))
+        # Divided by an exact traced 1, because XLA counts a division as expensive and
+        # so computes the window once: a plain product was fused into each of its ~50
+        # consumers, every one of which then read the whole field (1.6x the step time).
+        Pw, Qw = (Gamma * Pw_hat) / unit, (Gamma * Qw_hat) / unit
 
         # 1. the fold of the branch the tip rides (where φ' first turns negative ahead)
         found_now, x_fold_now = _fold(sg(Pw), sg(Qw), x_org, sg(dx), guess, idx)
@@ -380,7 +411,7 @@ def solve_line(scene: Scene, solver, layout: Layout) -> LineResult:
         #    jumps, many per 1e-3 change of Γ, made FD disagree with AD by 15-40 %.
         def fold_test(S1, S2):
             """The fields if the step deposits (S1, S2); the fold, whether it falls in the step, θ."""
-            Pe, Qe = Pw + Gamma * ds * S1, Qw + Gamma * ds * S2
+            Pe, Qe = Pw + Gamma * ds_n * S1, Qw + Gamma * ds_n * S2
             found, x_fold = _fold(sg(Pe), sg(Qe), x_org, sg(dx), tip_hat, idx)
             x_fold = _implicit_fold(Pe, Qe, x_org, dx, x_fold, found)
             fold = found & (x_fold + hermite(Pe, Qe, x_org, dx, x_fold)[0] < s1)
@@ -415,9 +446,9 @@ def solve_line(scene: Scene, solver, layout: Layout) -> LineResult:
 
         def end_root(S1, S2, theta, hi):
             """The fields at the fold instant (s1 without a fold) and the end-of-step root on the branch."""
-            Pl, Ql = Pw + theta * Gamma * ds * S1, Qw + theta * Gamma * ds * S2
+            Pl, Ql = Pw + theta * Gamma * ds_n * S1, Qw + theta * Gamma * ds_n * S2
             slope = 1.0 + hermite(Pl, Ql, x_org, dx, tip_hat)[1]
-            predicted = tip_hat + ds / jnp.maximum(sg(slope), 1e-6)
+            predicted = tip_hat + ds_n / jnp.maximum(sg(slope), 1e-6)
             stay_hat = _newton_bracketed(sg(Pl), sg(Ql), x_org, sg(dx), sg(s1), tip_hat, hi, predicted, iters)
             return Pl, Ql, stay_hat
 
@@ -428,7 +459,7 @@ def solve_line(scene: Scene, solver, layout: Layout) -> LineResult:
             # (AD 30 % below FD at Γ = 0.9). The mean ∫(s_end - φ)dξ/Δs is stationary
             # in both end positions (φ = s there). First pass: the ride from the test
             # at the tip; second pass: the test redone with the deposit at that mean.
-            s_star = s0 + theta * ds
+            s_star = s0 + theta * ds_n
             Pl, Ql, stay_hat = end_root(S1, S2, theta, x_fold)
             stay = _implicit(Pl, Ql, x_org, dx, stay_hat, s1)
             x_end = jnp.where(fold, x_fold, stay)
@@ -443,32 +474,40 @@ def solve_line(scene: Scene, solver, layout: Layout) -> LineResult:
             x_dep = mean_deposit_point(S1, S2, fold, x_fold, theta)
             S1, S2 = kernel_at(x_dep)
             fold, x_fold, theta = fold_test(S1, S2)
-        s_star = s0 + theta * ds  # the fold instant (s1 for the quasistatic tracker)
+        s_star = s0 + theta * ds_n  # the fold instant (s1 for the quasistatic tracker)
         Pl, Ql, stay_hat = end_root(S1, S2, theta, x_fold)
         landing = _landing(Pl, Ql, x_org, dx, xn, s_star, x_fold, idx, iters)
         next_guess = jnp.where(fold, sg(landing), stay_hat)
 
-        # 4. deposits: θΔs at the deposit point (the fields the fold test used); the rest
-        #    of a slipping step goes to the landing point, in the next step's window
-        dW = lax.dynamic_update_slice(carry.dW, Pw_hat + theta * ds * S1, (a,))
-        d2W = lax.dynamic_update_slice(carry.d2W, Qw_hat + theta * ds * S2, (a,))
-        if event:
-            # the rest of the step on the landing branch, at its mean position there
-            rest = jnp.where(fold, (1.0 - theta) * ds, 0.0)
-            slope_l = 1.0 + hermite(Pl, Ql, x_org, dx, landing)[1]
-            inside = (landing > 0) & (landing < (Wn - 1) * dx)
-            slope_l = jnp.where(inside, slope_l, 1.0)  # beyond the window the surface is flat
-            pending_pos = landing + 0.5 * rest / jnp.maximum(slope_l, 0.1)
-            pending_w = rest
+        # 4. deposit θΔs at the deposit point (the fields the fold test used). A step
+        #    that slips ends at the fold instant: the next step starts there, from the
+        #    landing point. So every ripple period is stepped from its own slip, and
+        #    the discretisation does not depend on where a slip falls on a fixed step
+        #    grid. (With a fixed grid, each slip's phase in its step moves by
+        #    dsᵢ/dp ÷ Δs per unit change of a parameter p, and dsᵢ/dp grows along the
+        #    line: the phase-dependent error of every slip entered AD's derivative
+        #    with that lever, 5-14 % off FD on a 10 µm line.)
+        #    A fold whose landing is within MIN_RESTART_JUMP of the tip (a tangency that
+        #    rounding turned into a fold) does not end the step: restarted there, the next
+        #    step found the same fold at θ = 0 and the support never advanced again
+        #    (seen in float32). The whole step then goes to the deposit point, which is
+        #    within that distance of the landing, so the two choices differ little.
+        restart = fold & (landing - tip_hat > MIN_RESTART_JUMP) if event else fold
+        advance = jnp.where(restart, theta, 1.0) * ds_n
+        window_dW = Pw_hat + advance * S1
+        window_d2W = Qw_hat + advance * S2
+        full = (ds_n >= ds) & ~restart if event else ds_n >= ds
+        n_full = n_full + full.astype(n_full.dtype)
+        extra = extra + jnp.where(full, 0.0, advance)
 
         # slip statistics for the observables (kept in the carry: O(1) memory)
         # A slip carries the tip over the pile-up ahead (λ_c ≈ 4.4σ); a "fold" whose
         # landing is within MIN_SLIP of the tip is a near-tangency resolved by
         # rounding (float32 at large s), not a slip, so it is not counted.
         slip = fold & (landing - tip_hat > MIN_SLIP)
-        new = record_slip(carry._replace(dW=dW, d2W=d2W), slip, xa + landing, L)
-        out = (xa + tip, n.astype(dtype) * ds) if record else None
-        return (new, pending_pos, pending_w, a, next_guess), out
+        new = record_slip(carry._replace(dW=dW_all, d2W=d2W_all), slip, xa + landing, L)
+        out = (xa + tip, s_abs) if record else None
+        return (new, n_full, extra, a, next_guess, window_dW, window_d2W), out
 
     zero = jnp.zeros((), dtype)
     init = Carry(
@@ -487,18 +526,24 @@ def solve_line(scene: Scene, solver, layout: Layout) -> LineResult:
     def chunk(carry, steps):
         return lax.scan(step, carry, steps)
 
-    steps = jnp.arange(n_steps).reshape(-1, CHUNK)
+    n_chunks, n_rest = divmod(n_steps, CHUNK)
     # the tip starts at ξ = 0, i.e. at -x0 from the grid's first node
     a_init = window_after(0, -x0)
-    state0 = (init, zero, zero, a_init, -x0 - a_init * dx)
-    (final, pending_pos, pending_w, a_last, _), per_step = lax.scan(chunk, state0, steps)
-    if event:  # the last step's landing deposit, if it slipped (pending_pos is local to window a_last)
-        b = window_after(a_last, lax.stop_gradient(pending_pos))
-        S1b, S2b = kernel_d1_d2((b - a_last).astype(dtype) * dx + idx * dx - pending_pos, alpha)
-        final = final._replace(
-            dW=lax.dynamic_update_slice(final.dW, lax.dynamic_slice(final.dW, (b,), (Wn,)) + pending_w * S1b, (b,)),
-            d2W=lax.dynamic_update_slice(final.d2W, lax.dynamic_slice(final.d2W, (b,), (Wn,)) + pending_w * S2b, (b,)),
-        )
+    empty = jnp.zeros(Wn, dtype)  # the fields start at zero, so the first window is empty
+    state0 = (init, jnp.zeros((), jnp.int32), zero, a_init, -x0 - a_init * dx, empty, empty)
+    state, per_step = lax.scan(chunk, state0, jnp.arange(n_chunks * CHUNK).reshape(n_chunks, CHUNK))
+    if record:
+        per_step = tuple(p.reshape(-1) for p in per_step)
+    if n_rest:  # the spare steps of a restarting tracker, in a last, shorter chunk
+        state, tail = chunk(state, jnp.arange(n_chunks * CHUNK, n_steps))
+        if record:
+            per_step = tuple(jnp.concatenate([p, q]) for p, q in zip(per_step, tail))
+    final, n_full, extra, a_last, _, window_dW, window_d2W = state
+    final = final._replace(
+        dW=lax.dynamic_update_slice(final.dW, window_dW, (a_last,)),
+        d2W=lax.dynamic_update_slice(final.d2W, window_d2W, (a_last,)),
+    )
+    support_end = n_full.astype(dtype) * ds + extra
 
     xi = x0 + jnp.arange(G) * dx
     # Ŵ from Ŵ' and Ŵ'' by the Hermite rule (exact for cubics); Ŵ = 0 at the untouched left end
@@ -506,5 +551,5 @@ def solve_line(scene: Scene, solver, layout: Layout) -> LineResult:
     W_hat = jnp.concatenate([jnp.zeros(1, dtype), jnp.cumsum(increments)])
     tip = support = None
     if record:
-        tip, support = (p.reshape(-1) for p in per_step[:2])
-    return LineResult(xi=xi, W_hat=W_hat, carry=final, tip=tip, support=support)
+        tip, support = per_step
+    return LineResult(xi=xi, W_hat=W_hat, carry=final, tip=tip, support=support, support_end=support_end)
