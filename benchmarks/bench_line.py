@@ -55,9 +55,10 @@ REF_EQUAL = (1.0 / 25.0, 1.0 / 50.0)  # the SmoothTracker default: grid_step 0.0
 REF_DEFAULT = (1.0 / 25.0, 1.0 / 100.0)  # simulate_reference's own default
 REF_CONVERGED = (1.0 / 50.0, 1.0 / 200.0)
 REF_FAST = (0.4, 0.2)  # the --accuracy fast preset: grid_step 0.4, support_step 0.2
-# the coarsest NumPy resolution (steps doubled from 0.01/0.02) whose λ and A on figure 3(a) are within the
-# fast preset's error there (0.67 % in A): measured 0.52 % at 0.08/0.16, 1.1 % at 0.1/0.2 would be next
-REF_FAST_ACCURACY = (0.16, 0.08)
+# the cheapest NumPy resolution found whose λ and A on figure 3(a) are within the fast preset's error there
+# (0.075 %, in λ): worst error against the converged reference, measured (ds, dx in σ): 0.02/0.04 0.021 %,
+# 0.04/0.04 0.015 %, 0.025/0.05 0.028 %; too coarse: 0.04/0.08 0.17 %, 0.05/0.04 0.15 %, 0.08/0.04 0.10 %
+REF_FAST_ACCURACY = (0.04, 0.04)
 #: The fast preset's tracker (rippljax/_presets.py), as static fields
 FAST = dict(support_step=0.2, grid_step=0.4, newton_iterations=2)
 
@@ -475,7 +476,8 @@ def report(res):
             r.get("amplitude_nm"))
     for key, label, resolution in (("speedup", "smooth vs NumPy, equal resolution", "ds 0.02, dx 0.04"),
                                    ("speedup_fast", "fast vs NumPy, equal resolution", "ds 0.2, dx 0.4"),
-                                   ("speedup_fast_accuracy", "fast vs NumPy, equal accuracy", "NumPy ds 0.08, dx 0.16")):
+                                   ("speedup_fast_accuracy", "fast vs NumPy, equal accuracy",
+                                    f"NumPy ds {REF_FAST_ACCURACY[1]:g}, dx {REF_FAST_ACCURACY[0]:g}")):
         s = res.get(key, {"error": "not run"})
         if "error" in s:
             add(f"Speed-up {label}", resolution, None, s)

@@ -5,12 +5,12 @@ Worst error of λ and A over figure 3(a), Γ = 0.58 (near Γ_c) and bumps
 float64 (itself converged to ≈ 0.02 %), and the figure-3(a) warm time
 (docs/sections/accuracy.md has the measured table):
 
-- fast: Δs = 0.2σ, Δx = 0.4σ, two Newton iterations: 0.97 % (the amplitude
-  near Γ_c), 17× less time than default; Γ_c comes out 1.2 % high. For forward runs and sweeps: its
-  forward map is rough on the scale of a 1 % parameter change, so its
-  gradients do not match finite differences (use default or precise to
-  differentiate or fit).
-- default: Δs = 0.02σ, Δx = 0.04σ: 0.009 % (at the reference's floor).
+- fast: Δs = 0.2σ, Δx = 0.4σ, two Newton iterations: 0.77 % (bumps; figure
+  3(a) 0.075 %, near Γ_c 0.13 %), 11× less time than default; Γ_c comes out
+  1.2 % high. For forward runs and sweeps: its forward map wiggles on the scale
+  of a few 0.01 in ln p, so its gradients are not the converged derivative
+  (use default or precise to differentiate or fit).
+- default: Δs = 0.02σ, Δx = 0.04σ: 0.008 % (at the reference's floor).
 - precise: Δs = 0.01σ, Δx = 0.02σ in float64: within the reference's own
   uncertainty; 3× the time of default in float32.
 

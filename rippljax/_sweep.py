@@ -111,7 +111,8 @@ def _batched_observables(base: Scene, Gamma, n0_per_gamma, solver, layout):
     # module-level and jitted on (solver, layout) only, so repeated sweeps reuse the compile;
     # the batch's sharding follows the input's (placed by the caller)
     def one(G):
-        return observables(simulate(base.replace(N0_J_s=G * n0_per_gamma), solver, layout=layout))
+        sim = simulate(base.replace(N0_J_s=G * n0_per_gamma), solver, layout=layout)
+        return observables(sim), sim.complete
 
     return jax.vmap(one)(Gamma)
 
@@ -140,13 +141,19 @@ class _ChunkRunner:
         dtype = jnp.zeros(()).dtype  # float32, or float64 under jax_enable_x64
         if jax.process_count() == 1:
             x = jax.device_put(jnp.asarray(padded, dtype), self.sharding)
-            obs = jax.device_get(self.fn(x))
+            obs, complete = jax.device_get(self.fn(x))
         else:  # jax.distributed: every process holds the whole (small) input, feeds its own shards
             from jax.experimental import multihost_utils
 
             host = np.asarray(padded, dtype)
             x = jax.make_array_from_callback(host.shape, self.sharding, lambda index: host[index])
-            obs = multihost_utils.process_allgather(self.fn(x), tiled=True)
+            obs, complete = multihost_utils.process_allgather(self.fn(x), tiled=True)
+        short = ~np.asarray(complete, bool)[:n]
+        if short.any():  # see rippljax.Simulation.complete
+            raise ValueError(
+                f"length_um: the line at Γ = {float(Gamma[short][0]):.6g} folded more often than the solver's scan "
+                "has room for and ended short of its length; this scene is outside what the solver is sized for"
+            )
         return {
             "wavelength_over_sigma": np.asarray(obs.wavelength_nm, np.float64)[:n] / self.sigma,
             "smooth_wavelength_over_sigma": np.asarray(obs.smooth_wavelength_nm, np.float64)[:n] / self.sigma,

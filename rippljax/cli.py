@@ -63,7 +63,8 @@ def _add_scene_flags(p):
                    help="support step per time step (nm) [σ/50 smooth and dynamic, σ/200 quasistatic]")
     p.add_argument("--accuracy", choices=["fast", "default", "precise"], default=None,
                    help="resolution preset of the smooth tracker and the dynamic tip (errors and times measured: "
-                        "worst error of λ and A: fast ≈1 %% at 1/17 of the time, forward runs only; default 0.009 %%; "
+                        "worst error of λ and A: fast 0.8 %% on bumps, 0.1 %% on ripples, at 1/11 of the time, Γ_c 1.2 %% high, "
+                        "forward runs only; default 0.008 %%; "
                         "precise float64 at half the steps); "
                         "--grid-step/--support-step override it")
     p.add_argument("--x64", action="store_true", help="compute in float64")

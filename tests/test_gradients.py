@@ -44,12 +44,11 @@ def test_gradients_respect_exact_symmetries(jacobian_at_3a):
 
 
 # Points of the ripple regime (Γ = N0/(kσv) set through N0) and the FD steps (in ln p).
-# Not yet at Γ >= 1.0: there AD is 6-13 % off FD on dA/dlnΓ (docs/sections/gradients.md).
-GRADIENT_POINTS = {"figure 3(a), Γ = 0.6": 0.6e-12, "Γ = 0.75": 0.75e-12, "Γ = 0.9": 0.9e-12}
+GRADIENT_POINTS = {"figure 3(a), Γ = 0.6": 0.6e-12, "Γ = 0.75": 0.75e-12, "Γ = 0.9": 0.9e-12, "Γ = 1.1": 1.1e-12}
 FD_STEPS = (1e-2, 3e-3, 1e-3)
-# A 4 µm line (80σ, about ten slips in its steady part) keeps CI time down; the
-# 10 µm figures are in docs/sections/gradients.md.
-GRADIENT_LINE_UM = 4.0
+# The paper's 10 µm line of figure 3(a) (200σ, 43 slips). Before the tracker restarted
+# its steps at each slip, AD was 5-14 % off FD here and the test used a 4 µm line.
+GRADIENT_LINE_UM = 10.0
 
 
 def _line_observables(log_params):

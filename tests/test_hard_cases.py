@@ -349,3 +349,15 @@ def test_vmap_of_grad_with_a_batched_line_length_is_finite():
     assert np.all(np.isfinite(np.asarray(batched)))
     # float32: moving the inputs by 1-2 ulp moves this gradient by 1.6e-4 (batched and unbatched: 4.4e-5 apart)
     np.testing.assert_allclose(np.asarray(batched), one, rtol=1e-3)
+
+
+def test_a_line_that_runs_out_of_spare_steps_says_so():
+    """Each slipping step ends at the slip, so the scan holds spare steps; without them the line ends short."""
+    solver = rj.SmoothTracker(support_step=0.2, grid_step=0.4, newton_iterations=2)
+    scene = rj.make_scene(length_um=2.0)  # 40σ of figure 3(a): 8 slips
+    layout = rj.layout_for(40.0, solver)
+    assert layout.n_steps > layout.n_support_steps
+    sim = rj.simulate(scene, solver, layout=layout)
+    assert bool(sim.complete) and int(rj.observables(sim).n_slips) >= 5
+    no_spares = layout._replace(n_steps=layout.n_support_steps)
+    assert not bool(rj.simulate(scene, solver, layout=no_spares).complete)
