@@ -350,7 +350,7 @@ def solve_line(scene: Scene, solver, layout: Layout) -> LineResult:
         nf, af = n.astype(dtype), a.astype(dtype)
         return (nf * ds_hi - af * dx_hi) + (nf * ds_lo - af * dx_lo) - x0
 
-    def step(state, n):
+    def step(state, _):
         # n_full full steps and the partial ones' total `extra` make the support:
         # s = n_full·Δs + extra (two terms, so n_full·Δs stays exact in float32)
         carry, n_full, extra, a_prev, guess_prev, window_dW, window_d2W = state

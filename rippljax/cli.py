@@ -248,9 +248,15 @@ def _simulate_command(args):
 
     scene, solver, layout, grid_nm, step_nm = _scene_and_solver(args, record=args.plot is not None)
 
-    def run():
+    def line(scene):
         sim = rj.simulate(scene, solver, layout=layout)
-        obs = rj.observables(sim)
+        return sim, rj.observables(sim)
+
+    if not hasattr(solver, "simulate"):  # the trackers: line and observables in one program (≈ 1 ms less per run)
+        line = jax.jit(line)
+
+    def run():
+        sim, obs = line(scene)
         jax.block_until_ready(obs)
         return sim, obs
 
