@@ -59,8 +59,6 @@ REF_FAST = (0.4, 0.2)  # the --accuracy fast preset: grid_step 0.4, support_step
 # (0.075 %, in λ): worst error against the converged reference, measured (ds, dx in σ): 0.02/0.04 0.021 %,
 # 0.04/0.04 0.015 %, 0.025/0.05 0.028 %; too coarse: 0.04/0.08 0.17 %, 0.05/0.04 0.15 %, 0.08/0.04 0.10 %
 REF_FAST_ACCURACY = (0.04, 0.04)
-#: The fast preset's tracker (rippljax/_presets.py), as static fields
-FAST = dict(support_step=0.2, grid_step=0.4, newton_iterations=2)
 
 
 # ---------------------------------------------------------------------------
@@ -527,7 +525,9 @@ def main(argv=None):
     _stage(memory, "forward_memory", lambda: bench_memory("forward", 100))
 
     import rippljax as rj
+    from rippljax._presets import ACCURACY_PRESETS
 
+    fast = ACCURACY_PRESETS["fast"].tracker()
     scene = rj.figure_3("a")
     res = {
         "benchmark": "bench_line",
@@ -545,11 +545,11 @@ def main(argv=None):
     res["machine"] = machine_info()
     _stage(res, "compile", lambda: bench_compile(scene))
     _stage(res, "smooth", lambda: bench_single(scene, rj.SmoothTracker(), args.repeats))
-    _stage(res, "fast", lambda: bench_single(scene, rj.SmoothTracker(**FAST), args.repeats))
+    _stage(res, "fast", lambda: bench_single(scene, fast, args.repeats))
     _stage(res, "quasistatic", lambda: bench_single(scene, rj.QuasistaticTracker(), args.repeats))
     _stage(res, "vmap", lambda: bench_vmap(args.vmap_lines, args.vmap_repeats, float(scene.length_over_sigma)))
     _stage(res, "vmap_fast", lambda: bench_vmap(args.vmap_lines, args.vmap_repeats, float(scene.length_over_sigma),
-                                                rj.SmoothTracker(**FAST)))
+                                                fast))
     _stage(res, "numpy_equal", lambda: bench_reference(scene, *REF_EQUAL, args.ref_repeats))
     _stage(res, "numpy_fast", lambda: bench_reference(scene, *REF_FAST, args.ref_repeats))
     _stage(res, "numpy_fast_accuracy", lambda: bench_reference(scene, *REF_FAST_ACCURACY, args.ref_repeats))

@@ -23,6 +23,7 @@ import numpy as np
 
 import rippljax as rj
 from rippljax._cli_sweep import SWEEP_PARAMS
+from rippljax._presets import ACCURACY_PRESETS
 from rippljax._sweep import sweep
 
 
@@ -38,8 +39,8 @@ def timed(fn, repeats):
     return first, statistics.median(warm)
 
 
-#: The ``--accuracy fast`` tracker (rippljax/_presets.py): Δs 0.2σ, Δx 0.4σ, about 1 % worst error.
-FAST = rj.SmoothTracker(support_step=0.2, grid_step=0.4, newton_iterations=2)
+#: The ``--accuracy fast`` tracker (rippljax/_presets.py): Δs 0.2σ, Δx 0.4σ.
+FAST = ACCURACY_PRESETS["fast"].tracker()
 
 
 def figure_4(scene, num, solver=None):
@@ -60,8 +61,11 @@ def single_line_loop(scene, k, solver):
 
 
 SHARDED_CHILD = """
+from rippljax.cli import use_every_cpu_core
+use_every_cpu_core()  # as `rippljax sweep` does, before JAX starts its backend
 import json, statistics, time, numpy as np, jax, rippljax as rj
-fast = rj.SmoothTracker(support_step=0.2, grid_step=0.4, newton_iterations=2)
+from rippljax._presets import ACCURACY_PRESETS
+fast = ACCURACY_PRESETS["fast"].tracker()
 scene = rj.figure_3("a")
 out = {"devices": len(jax.devices())}
 for solver, name in ((fast, "fast"), (rj.SmoothTracker(), "default")):
@@ -79,8 +83,7 @@ print(json.dumps(out))
 
 def sharded(repeats):
     """Throughput with one JAX device per core (a child process: XLA reads the flag at start-up)."""
-    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
-    env = dict(os.environ, XLA_FLAGS=f"--xla_force_host_platform_device_count={cores}")
+    env = {name: value for name, value in os.environ.items() if name != "XLA_FLAGS"}
     child = subprocess.run([sys.executable, "-c", SHARDED_CHILD.replace("REPEATS", str(repeats))], env=env,
                            capture_output=True, text=True, check=True)
     return json.loads(child.stdout.strip().splitlines()[-1])

@@ -195,6 +195,7 @@ class DynamicLine(NamedTuple):
     support: jax.Array | None
     speed: jax.Array | None
     ode_steps: jax.Array | None
+    support_end: jax.Array  # σ; a fixed step always reaches L
 
 
 def _ode_solver(name):
@@ -345,7 +346,8 @@ def solve_dynamic_line(scene: Scene, tip_model: DynamicTip, layout: Layout, reco
     tip = support = speed = ode_steps = None
     if record:
         tip, support, speed, ode_steps = (p.reshape(-1) for p in per_step)
-    return DynamicLine(xi=xi, W_hat=W_hat, carry=final, tip=tip, support=support, speed=speed, ode_steps=ode_steps)
+    return DynamicLine(xi=xi, W_hat=W_hat, carry=final, tip=tip, support=support, speed=speed, ode_steps=ode_steps,
+                       support_end=L)
 
 
 def _force(y, t, args):

@@ -28,6 +28,13 @@ class AccuracyPreset(NamedTuple):
     newton_iterations: int
     x64: bool
 
+    def tracker(self):
+        """The preset's :class:`rippljax.SmoothTracker` (the caller sets float64 for ``x64``)."""
+        from ._solver import SmoothTracker
+
+        return SmoothTracker(support_step=self.support_step, grid_step=self.grid_step,
+                             newton_iterations=self.newton_iterations)
+
 
 ACCURACY_PRESETS = {
     "fast": AccuracyPreset(support_step=0.2, grid_step=0.4, newton_iterations=2, x64=False),

@@ -7,10 +7,9 @@ import math
 
 import equinox as eqx
 import jax
-import jax.numpy as jnp
 
 from ._scene import Scene
-from ._solver import Carry, Layout, SmoothTracker, layout_for, solve_line
+from ._solver import MIN_FOLD_SPACING, Carry, Layout, SmoothTracker, layout_for, solve_line
 
 
 class Simulation(eqx.Module):
@@ -98,12 +97,13 @@ def simulation_from_line(scene: Scene, raw, slips: Carry) -> Simulation:
         support_nm=support_nm,
         time_s=time_s,
         lateral_force_nN=force,
-        complete=_reached_end(raw, scene),
+        complete=raw.support_end >= scene.length_over_sigma * (1.0 - 1e-5),
     )
 
 
-def _reached_end(raw, scene):
-    support_end = getattr(raw, "support_end", None)
-    if support_end is None:  # drivers with a fixed step (the dynamic tip) always reach it
-        return jnp.asarray(True)
-    return support_end >= scene.length_over_sigma * (1.0 - 1e-5)
+def ended_short_message(what: str) -> str:
+    """The error for a line that is not ``Simulation.complete`` (one text for the CLI and rj.sweep)."""
+    return (
+        f"{what} folded more than once per {MIN_FOLD_SPACING:g}σ of support, more often than the solver's scan has "
+        "room for, and ended short of its length; this scene is outside what the solver is sized for"
+    )

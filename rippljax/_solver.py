@@ -350,6 +350,10 @@ def solve_line(scene: Scene, solver, layout: Layout) -> LineResult:
         nf, af = n.astype(dtype), a.astype(dtype)
         return (nf * ds_hi - af * dx_hi) + (nf * ds_lo - af * dx_lo) - x0
 
+    def support_at(n_full, extra):
+        """The support s (σ from the line's start) after n_full full steps and partial ones totalling extra."""
+        return n_full.astype(dtype) * ds + extra
+
     def step(state, _):
         # n_full full steps and the partial ones' total `extra` make the support:
         # s = n_full·Δs + extra (two terms, so n_full·Δs stays exact in float32)
@@ -366,7 +370,7 @@ def solve_line(scene: Scene, solver, layout: Layout) -> LineResult:
         shift = (a_prev - a).astype(dtype) * dx
         xa = x0 + a * dx  # absolute, for the outputs only
         s0 = support_local(n_full, a) + extra
-        s_abs = n_full.astype(dtype) * ds + extra
+        s_abs = support_at(n_full, extra)
         # the line ends at s = L: the last step is cut there, later ones advance nothing
         ds_n = jnp.clip(L - s_abs, 0.0, ds)
         s1 = s0 + ds_n
@@ -543,7 +547,7 @@ def solve_line(scene: Scene, solver, layout: Layout) -> LineResult:
         dW=lax.dynamic_update_slice(final.dW, window_dW, (a_last,)),
         d2W=lax.dynamic_update_slice(final.d2W, window_d2W, (a_last,)),
     )
-    support_end = n_full.astype(dtype) * ds + extra
+    support_end = support_at(n_full, extra)
 
     xi = x0 + jnp.arange(G) * dx
     # Ŵ from Ŵ' and Ŵ'' by the Hermite rule (exact for cubics); Ŵ = 0 at the untouched left end

@@ -25,7 +25,7 @@ from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
 from ._observables import Observables, observables
 from ._scene import Scene
-from ._simulate import simulate
+from ._simulate import ended_short_message, simulate
 from ._solver import SmoothTracker, layout_for
 
 #: Parameters a sweep may vary (Scene field names, units in the names).
@@ -150,10 +150,7 @@ class _ChunkRunner:
             obs, complete = multihost_utils.process_allgather(self.fn(x), tiled=True)
         short = ~np.asarray(complete, bool)[:n]
         if short.any():  # see rippljax.Simulation.complete
-            raise ValueError(
-                f"length_um: the line at Γ = {float(Gamma[short][0]):.6g} folded more often than the solver's scan "
-                "has room for and ended short of its length; this scene is outside what the solver is sized for"
-            )
+            raise ValueError(f"length_um: {ended_short_message(f'the line at Γ = {float(Gamma[short][0]):.6g}')}")
         return {
             "wavelength_over_sigma": np.asarray(obs.wavelength_nm, np.float64)[:n] / self.sigma,
             "smooth_wavelength_over_sigma": np.asarray(obs.smooth_wavelength_nm, np.float64)[:n] / self.sigma,

@@ -264,10 +264,9 @@ def _simulate_command(args):
     sim, obs = run()
     first = time.perf_counter() - t0
     if not bool(sim.complete):
-        raise InputError(
-            f"--length: the {args.length:g} µm line folded more than once per 4σ of support, more often than "
-            "the scan has room for, and ended short of its length; this scene is outside what the solver is sized for"
-        )
+        from ._simulate import ended_short_message
+
+        raise InputError(f"--length: {ended_short_message(f'the {args.length:g} µm line')}")
     warm = []
     for _ in range(args.repeat):
         t0 = time.perf_counter()
