@@ -193,7 +193,7 @@ def summarise(rows, reference):
 
 def wired_presets(configs):
     """The rows of the presets as rippljax wires them (``--accuracy``), with their measured error and time."""
-    from rippljax._presets import ACCURACY_PRESETS
+    from rippljax.presets import ACCURACY_PRESETS
 
     presets = {}
     for preset, p in ACCURACY_PRESETS.items():

@@ -19,7 +19,7 @@ import time
 import numpy as np
 
 import fitting
-from fitting._simulate_series import line_length_over_sigma, simulate_series
+from fitting.simulator import line_length_over_sigma, simulate_series
 
 DATA = pathlib.Path(__file__).resolve().parent.parent / "data"
 CASES = [("synthetic_velocity_series.csv", {}), ("synthetic_load_series.csv", {"k_N_m": 3.0})]

@@ -565,7 +565,7 @@ def main(argv=None):
     _stage(memory, "grad_memory_lean", lambda: bench_memory("grad", 150, LEAN_COMPILE_FLAG))
 
     import rippljax as rj
-    from rippljax._presets import ACCURACY_PRESETS
+    from rippljax.presets import ACCURACY_PRESETS
 
     fast = ACCURACY_PRESETS["fast"].tracker()
     scene = rj.figure_3("a")

@@ -22,9 +22,9 @@ import jax
 import numpy as np
 
 import rippljax as rj
-from rippljax._cli_sweep import SWEEP_PARAMS
-from rippljax._presets import ACCURACY_PRESETS
-from rippljax._sweep import sweep
+from rippljax.cli.sweep import SWEEP_PARAMS
+from rippljax.presets import ACCURACY_PRESETS
+from rippljax.sweeps import sweep
 
 
 def timed(fn, repeats):
@@ -61,10 +61,10 @@ def single_line_loop(scene, k, solver):
 
 
 SHARDED_CHILD = """
-from rippljax.cli import use_every_cpu_core
+from rippljax.cli.common import use_every_cpu_core
 use_every_cpu_core()  # as `rippljax sweep` does, before JAX starts its backend
 import json, statistics, time, numpy as np, jax, rippljax as rj
-from rippljax._presets import ACCURACY_PRESETS
+from rippljax.presets import ACCURACY_PRESETS
 fast = ACCURACY_PRESETS["fast"].tracker()
 scene = rj.figure_3("a")
 out = {"devices": len(jax.devices())}

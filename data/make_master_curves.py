@@ -1,8 +1,8 @@
-"""Regenerate data/master_curves_{1d,3d}.csv (and their check files) with the simulator.
+"""Regenerate rippljax/master/tables/master_curves_{1d,3d}.csv (and their check files) with the simulator.
 
     python data/make_master_curves.py [--pileup 1d|3d|both] [--nodes 64]
 
-What it does, per pile-up law (float64, rippljax._master.MASTER_TRACKER: Δs 0.02σ, Δx 0.04σ):
+What it does, per pile-up law (float64, rippljax.master.MASTER_TRACKER: Δs 0.02σ, Δx 0.04σ):
 
 1. Γ_c, the onset of ripples, by bisection on ``rippled`` on lines of 200, 400
    and 800 σ (the table uses the 400 σ value; the spread is the finite-line
@@ -35,9 +35,9 @@ jax.config.update("jax_enable_x64", True)
 import numpy as np  # noqa: E402
 
 import rippljax as rj  # noqa: E402
-from rippljax import _master as m  # noqa: E402
+from rippljax import master as m  # noqa: E402
 
-HERE = pathlib.Path(__file__).resolve().parent
+HERE = pathlib.Path(__file__).resolve().parent.parent / "rippljax" / "master" / "tables"
 BRACKETS = {"1d": (0.45, 0.7), "3d": (0.65, 0.9)}
 START_OFFSET = 0.01
 LAMBDA_TOP = 300.0

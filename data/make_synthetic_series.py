@@ -29,7 +29,7 @@ jax.config.update("jax_enable_x64", True)
 import numpy as np  # noqa: E402
 
 import fitting  # noqa: E402
-from fitting._simulate_series import simulate_series  # noqa: E402
+from fitting.simulator import line_length_over_sigma, simulate_series  # noqa: E402
 
 HERE = pathlib.Path(__file__).resolve().parent
 NOISE = 0.03
@@ -52,7 +52,7 @@ def make(name, truth, rows, with_force, rng, force):
     Gamma = N0 * 1e15 / (k * sigma * v)
     # a first pass on 400 σ lines gives λ, then the line is made long enough for 16 λ
     first = simulate_series(N, N0, k, sigma, v, length_over_sigma=400.0)
-    L = fitting._simulate_series.line_length_over_sigma(first.wavelength_nm / sigma)
+    L = line_length_over_sigma(first.wavelength_nm / sigma)
     sim = first if L == 400.0 else simulate_series(N, N0, k, sigma, v, length_over_sigma=L)
     print(f"{name}: Gamma {Gamma.min():.3f}..{Gamma.max():.3f}, lines of {L:.0f} sigma, rippled {sim.rippled.tolist()}",
           file=sys.stderr)

@@ -1,10 +1,10 @@
-"""Draw docs/master_curves.png from data/master_curves_{1d,3d}.csv (run after make_master_curves.py)."""
+"""Draw docs/master_curves.png from the packaged master-curve tables (run after make_master_curves.py)."""
 
 import pathlib
 
 import rippljax as rj
-from rippljax._master import read_table, table_path
-from rippljax._plotting import plot_master_curves
+from rippljax.master import read_table, table_path
+from rippljax.plotting import plot_master_curves
 
 if __name__ == "__main__":
     out = pathlib.Path(__file__).resolve().parent.parent / "docs" / "master_curves.png"

@@ -10,11 +10,11 @@ Predictions come from the simulator's master curves (``rippljax.master_curves``)
 See docs/sections/fitting.md.
 """
 
-from ._fit import FitResult, fit
-from ._measurements import COLUMNS, REQUIRED, MeasurementError, Series, parse_series, read_series, series_from_arrays, write_series
-from ._models import LoadSeries, OneLoad, model_for
-from ._optimisers import METHODS, adam, lbfgs, levenberg_marquardt, optimistix_lm
-from ._simulate_series import simulate_series, simulator_check
+from .fit_series import FitResult, fit
+from .measurements import COLUMNS, REQUIRED, MeasurementError, Series, parse_series, read_series, series_from_arrays, write_series
+from .models import LoadSeries, OneLoad, model_for
+from .optimisers import METHODS, adam, lbfgs, levenberg_marquardt, optimistix_lm
+from .simulator import simulate_series, simulator_check
 
 __all__ = [
     "COLUMNS",

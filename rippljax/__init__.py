@@ -1,16 +1,16 @@
 """rippljax: a differentiable JAX simulator of AFM-tip-induced nano-ripples (Gnecco et al. 2015)."""
 
-from ._kernel import alpha_1d, alpha_3d, kernel, kernel_curvature_at_centre
-from ._observables import Observables, observables
-from ._taper import steady_taper
-from ._scene import Outputs, Scene, figure_3, make_scene, validate_scene
-from ._simulate import Simulation, simulate
-from ._solver import QuasistaticTracker, SmoothTracker, Layout, layout_for, SOLVERS
-from ._master import MasterCurves, master_curves
-from ._sweep import SweepResult, sweep
-from ._regimes import CriticalValue, RegimeBounds, classify, critical_gamma, critical_value, criterion_gamma, regime_bounds
-from ._sensitivity import Elasticities, elasticities
-from ._dynamic import DynamicTip
+from .model.kernel import alpha_1d, alpha_3d, kernel, kernel_curvature_at_centre
+from .line_observables import Observables, observables
+from .model.steady import steady_taper
+from .model.scene import Outputs, Scene, figure_3, make_scene, validate_scene
+from .simulation import Simulation, simulate
+from .solvers.trackers import QuasistaticTracker, SmoothTracker, Layout, layout_for, SOLVERS
+from .master import MasterCurves, master_curves
+from .sweeps import SweepResult, sweep
+from .regimes import CriticalValue, RegimeBounds, classify, critical_gamma, critical_value, criterion_gamma, regime_bounds
+from .sensitivity import Elasticities, elasticities
+from .solvers.dynamic import DynamicTip
 
 __all__ = [
     "DynamicTip",

@@ -12,8 +12,9 @@ import numpy as np
 import pytest
 
 import fitting
-from fitting._measurements import MeasurementError, parse_series
+from fitting.measurements import MeasurementError, parse_series
 from rippljax import cli
+from rippljax.master import master_curves
 
 DATA = pathlib.Path(__file__).resolve().parent.parent / "data"
 LOAD_TRUTH = {"n_F_nm_s_per_nN": 0.2, "u_F_J_s_per_nN": 1.2e-15, "k_N_m": 3.0, "sigma_nm": 40.0}
@@ -49,7 +50,7 @@ def test_noise_free_load_series_recovered_within_1_percent_with_k_fixed(load_noi
         assert r.values[name] == pytest.approx(LOAD_TRUTH[name], rel=0.01), name
     assert r.values["k_N_m"] == LOAD_TRUTH["k_N_m"] and r.errors["k_N_m"] == 0.0
     # the onset load: Γ_c k σ v / u_F with the truth
-    F_c_true = r.derived["F_c_nN"][0] * 0 + fitting._fit.master_curves("1d").Gamma_c * 3.0 * 40.0 * 10.0 / 1.2
+    F_c_true = r.derived["F_c_nN"][0] * 0 + master_curves("1d").Gamma_c * 3.0 * 40.0 * 10.0 / 1.2
     assert r.derived["F_c_nN"][0] == pytest.approx(F_c_true, rel=0.01)
     assert np.all(r.rows["rippled_model"] == load_noisefree.rippled)
 

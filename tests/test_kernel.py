@@ -9,7 +9,7 @@ import pytest
 from scipy import integrate, optimize
 
 import rippljax as rj
-from rippljax._kernel import kernel_d1_d2
+from rippljax.model.kernel import kernel_d1_d2
 
 
 def test_alpha_1d_conserves_volume():

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 import rippljax as rj
-from rippljax import _master
+from rippljax import master as _master
 
 
 @pytest.fixture(scope="module", params=["1d", "3d"])

@@ -27,8 +27,8 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 import rippljax as rj
-from rippljax._kernel import KERNEL_REACH
-from rippljax._solver import GRID_MARGIN, WINDOW_BEHIND
+from rippljax.model.kernel import KERNEL_REACH
+from rippljax.solvers.trackers import GRID_MARGIN, WINDOW_BEHIND
 from rippljax.cli import main
 
 L_OVER_SIGMA = 60.0

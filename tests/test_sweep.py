@@ -11,8 +11,8 @@ import pytest
 
 import reference_numpy as ref
 import rippljax as rj
-from rippljax import _regimes
-from rippljax._sweep import sweep
+from rippljax import regimes as _regimes
+from rippljax.sweeps import sweep
 
 
 def test_sweep_points_equal_single_runs():
@@ -62,7 +62,7 @@ def test_bad_sweep_axes_are_named():
 
 SHARDED = """
 import json, numpy as np, jax, rippljax as rj
-from rippljax._sweep import sweep
+from rippljax.sweeps import sweep
 assert len(jax.devices()) == 4, jax.devices()
 scene = rj.make_scene(length_um=2.0)
 k = np.linspace(1.2, 2.0, 6)  # Γ 1.0 ... 0.6: ripples, away from the critical edge
@@ -122,7 +122,7 @@ def test_regime_classification():
 
 
 def test_batched_commands_make_every_cpu_core_a_device(monkeypatch):
-    from rippljax.cli import use_every_cpu_core
+    from rippljax.cli.common import use_every_cpu_core
 
     monkeypatch.setattr(os, "sched_getaffinity", lambda pid: {0, 1, 2}, raising=False)
     monkeypatch.setenv("XLA_FLAGS", "--xla_cpu_enable_fast_math=false")

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import jax.numpy as jnp
 
-from ._taper import steady_taper
+from ..model.steady import steady_taper
 
 
 def record_slip(stats, slip, landing, L):

@@ -21,8 +21,8 @@ from typing import NamedTuple
 import jax
 import jax.numpy as jnp
 
-from ._simulate import Simulation
-from ._taper import steady_taper
+from .simulation import Simulation
+from .model.steady import steady_taper
 
 
 class Observables(NamedTuple):

@@ -77,7 +77,7 @@ def simulator_check(result, series, *, length_over_sigma=None) -> dict:
     Uses the optimum's raw parameter values (a degenerate N0/k split changes
     nothing: the simulator sees only Γ). Returns a JSON-ready dict.
     """
-    from ._models import LoadSeries, OneLoad
+    from .models import LoadSeries, OneLoad
 
     p = result.raw_values
     model = OneLoad() if result.model == "one_load" else LoadSeries(offset="F_0_nN" in result.names)

@@ -14,7 +14,7 @@ import math
 import equinox as eqx
 import jax.numpy as jnp
 
-from ._kernel import alpha_1d, alpha_3d
+from .kernel import alpha_1d, alpha_3d
 
 PILEUP_LAWS = ("1d", "3d", "custom")
 

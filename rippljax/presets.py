@@ -34,7 +34,7 @@ class AccuracyPreset(NamedTuple):
 
     def tracker(self):
         """The preset's :class:`rippljax.SmoothTracker` (the caller sets float64 for ``x64``)."""
-        from ._solver import SmoothTracker
+        from .solvers.trackers import SmoothTracker
 
         return SmoothTracker(support_step=self.support_step, grid_step=self.grid_step,
                              newton_iterations=self.newton_iterations)

@@ -17,7 +17,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from rippljax._master import MasterCurves
+from rippljax.master import MasterCurves
 
 ONSET_EPS = 0.002
 ONSET_TAU = 0.01

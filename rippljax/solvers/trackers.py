@@ -35,10 +35,10 @@ import jax
 import jax.numpy as jnp
 from jax import lax
 
-from ._hermite import hermite
-from ._kernel import KERNEL_REACH, kernel_d1_d2
-from ._scene import Scene
-from ._slips import record_slip
+from .hermite import hermite
+from ..model.kernel import KERNEL_REACH, kernel_d1_d2
+from ..model.scene import Scene
+from .slips import record_slip
 
 #: Grid margin (σ) on both sides of the line, so every deposit stays on the grid.
 GRID_MARGIN = KERNEL_REACH + 1.0

@@ -8,8 +8,8 @@ import math
 import equinox as eqx
 import jax
 
-from ._scene import Scene
-from ._solver import MIN_FOLD_SPACING, Carry, Layout, SmoothTracker, layout_for, solve_line
+from .model.scene import Scene
+from .solvers.trackers import MIN_FOLD_SPACING, Carry, Layout, SmoothTracker, layout_for, solve_line
 
 
 class Simulation(eqx.Module):

@@ -17,13 +17,13 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from rippljax._master import master_curves
+from rippljax.master import master_curves
 
-from ._measurements import Series
-from ._models import canonical_name, model_for
-from ._optimisers import run_method
-from ._problem import make_problem
-from ._uncertainty import analyse, correlation, derived
+from .measurements import Series
+from .models import canonical_name, model_for
+from .optimisers import run_method
+from .problem import make_problem
+from .uncertainty import analyse, correlation, derived
 
 
 @dataclasses.dataclass

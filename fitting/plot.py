@@ -13,9 +13,9 @@ def plot_fit(result, series, path, curves=None):
     import matplotlib.pyplot as plt
 
     import jax.numpy as jnp
-    from rippljax._master import master_curves
+    from rippljax.master import master_curves
 
-    from ._models import LoadSeries, OneLoad
+    from .models import LoadSeries, OneLoad
 
     curves = master_curves(result.pileup) if curves is None else curves
     p = result.raw_values

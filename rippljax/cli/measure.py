@@ -1,18 +1,24 @@
 """``rippljax measure`` (λ and A of AFM topography files, as JSON, a fit-input CSV row, or a plot) and
 ``rippljax fit-profile`` (the simulator fitted to the measured lines; see :mod:`._fit_profile`).
 
-Registered in :data:`rippljax.cli.SUBCOMMAND_MODULES`. Module-level imports
-stay light (stdlib only); NumPy and the readers load inside :func:`run`.
-Bad input raises :class:`rippljax.cli.InputError` (exit code 2, one line naming
-the file or flag).
+Bad input raises :class:`rippljax.cli.common.InputError` (exit code 2, one line
+naming the file or flag).
 """
 
 from __future__ import annotations
 
 import argparse
+import csv
+import json
 import math
 import os
 import re
+
+from ..afm import AfmFileError, fit_profile, measure_image, read_topography
+from ..afm._fit_profile import canonical
+from ..afm._plot import plot_measurement, plot_profile_fit
+from ..afm._read import SUFFIXES
+from .common import InputError, check_output_path, fix_argument
 
 #: the fitting layer's measurement schema (issue 4); lateral_force_max_nN is optional
 SCHEMA = ("F_N_nN", "v_um_s", "wavelength_nm", "wavelength_err_nm", "amplitude_nm", "amplitude_err_nm")
@@ -67,10 +73,6 @@ def _add_input_flags(p, *, no_line_level=True) -> None:
 
 def _fix_pair(text):
     """'k=2' -> ('k_N_m', 2.0); names as ``rippljax fit --fix`` spells them (k, sigma, N, N0 or the full names)."""
-    from fitting.cli import fix_argument
-
-    from ._fit_profile import canonical
-
     name, number = fix_argument(text)
     try:
         return canonical(name), number
@@ -103,12 +105,6 @@ def add_parser(subparsers) -> None:
     _add_fit_profile_parser(subparsers)
 
 
-def _input_error():
-    from rippljax.cli import InputError
-
-    return InputError
-
-
 def _conditions_from_text(text: str, where: str) -> dict:
     """'F_N_nN=530,v_um_s=10' -> {'F_N_nN': 530.0, 'v_um_s': 10.0}, checked."""
     values = {}
@@ -116,7 +112,7 @@ def _conditions_from_text(text: str, where: str) -> dict:
         key, sep, value = item.partition("=")
         key = key.strip()
         if not sep or key not in SCHEMA[:2] + OPTIONAL:
-            raise _input_error()(f"{where}: expected F_N_nN=<nN>,v_um_s=<µm/s>[,lateral_force_max_nN=<nN>], "
+            raise InputError(f"{where}: expected F_N_nN=<nN>,v_um_s=<µm/s>[,lateral_force_max_nN=<nN>], "
                                  f"got {item.strip()!r}")
         values[key] = value.strip()
     return _checked_conditions(values, where)
@@ -129,13 +125,13 @@ def _checked_conditions(values: dict, where: str) -> dict:
         if text is None or str(text).strip() == "":
             if key in OPTIONAL:
                 continue
-            raise _input_error()(f"{where}: {key} is missing")
+            raise InputError(f"{where}: {key} is missing")
         try:
             number = float(text)
         except ValueError:
-            raise _input_error()(f"{where}: {key}: expected a number, got {text!r}") from None
+            raise InputError(f"{where}: {key}: expected a number, got {text!r}") from None
         if not math.isfinite(number) or number < 0 or (key == "v_um_s" and number == 0):
-            raise _input_error()(f"{where}: {key}: must be a finite number "
+            raise InputError(f"{where}: {key}: must be a finite number "
                                  f"{'> 0' if key == 'v_um_s' else '>= 0'}, got {text!r}")
         out[key] = number
     return out
@@ -160,9 +156,6 @@ def csv_row(conditions: dict, summary: dict, with_force: bool) -> str:
 
 
 def _measure_file(args, path):
-    from ._measure import measure_image
-    from ._read import read_topography
-
     topo = read_topography(path, channel=args.channel, pixel_nm=args.pixel_nm, height_unit=args.height_unit)
     m = measure_image(topo, axis=args.axis, degree=None if args.no_line_level else args.line_degree,
                       plane=args.plane, trim=args.trim)
@@ -176,7 +169,6 @@ def _measure_file(args, path):
 
 
 def _check_flags(args):
-    InputError = _input_error()
     if args.pixel_nm is not None and not (math.isfinite(args.pixel_nm) and args.pixel_nm > 0):
         raise InputError(f"--pixel-nm: must be a positive number of nm, got {args.pixel_nm}")
     if not (math.isfinite(args.trim) and 0 <= args.trim < 0.5):
@@ -195,19 +187,13 @@ def _text(summary):
 
 
 def _measure_one(args):
-    import json
-
-    from rippljax.cli import _check_output_path
-
-    _check_output_path("--plot", args.plot, args.force)
+    check_output_path("--plot", args.plot, args.force)
     for flag in ("--conditions", "--name-pattern", "--output"):
         if getattr(args, flag[2:].replace("-", "_")) is not None:
-            raise _input_error()(f"{flag}: applies to a directory, {args.path!r} is a file")
+            raise InputError(f"{flag}: applies to a directory, {args.path!r} is a file")
     conditions = _conditions_from_text(args.csv_row, "--csv-row") if args.csv_row is not None else None
     m, summary = _measure_file(args, args.path)
     if args.plot:
-        from ._plot import plot_measurement
-
         plot_measurement(m, args.plot, title=os.path.basename(args.path))
     if conditions is not None:
         print(csv_row(conditions, summary, "lateral_force_max_nN" in conditions))
@@ -219,9 +205,6 @@ def _measure_one(args):
 
 
 def _read_conditions_table(path):
-    import csv
-
-    InputError = _input_error()
     try:
         with open(path, newline="", encoding="utf-8-sig") as f:
             rows = [r for r in csv.reader(f) if r and not r[0].lstrip().startswith("#")]
@@ -243,19 +226,12 @@ def _read_conditions_table(path):
 
 
 def _measure_directory(args):
-    import json
-
-    from rippljax.cli import _check_output_path
-
-    from ._read import SUFFIXES
-
-    InputError = _input_error()
     if args.plot:
         raise InputError("--plot: applies to one file; measure the files one by one to plot them")
     if args.csv_row is not None:
         raise InputError("--csv-row: applies to one file; a directory takes its conditions from "
                          "--conditions or --name-pattern")
-    _check_output_path("--output", args.output, args.force)
+    check_output_path("--output", args.output, args.force)
     table_path = args.conditions or os.path.join(args.path, CONDITIONS_FILE)
     pattern = None
     if args.name_pattern is not None:
@@ -308,18 +284,9 @@ def _measure_directory(args):
 
 
 def _fit_profile(args):
-    import json
-
-    from rippljax.cli import _check_output_path
-
-    from ._fit_profile import fit_profile
-    from ._measure import measure_image
-    from ._read import read_topography
-
-    InputError = _input_error()
     if not (math.isfinite(args.v) and args.v > 0):
         raise InputError(f"--v: the scan velocity must be a positive number of µm/s, got {args.v}")
-    _check_output_path("--plot", args.plot, args.force)
+    check_output_path("--plot", args.plot, args.force)
     if os.path.isdir(args.path):
         raise InputError(f"{args.path}: is a directory; fit-profile fits one file")
     fixes = {}
@@ -335,8 +302,6 @@ def _fit_profile(args):
     except ValueError as error:
         raise InputError(str(error)) from None
     if args.plot:
-        from ._plot import plot_profile_fit
-
         plot_profile_fit(result, args.plot, title=os.path.basename(args.path))
     out = result.to_json()
     out.update({"channel": topo.channel, "units": topo.units_note, "axis": args.axis,
@@ -362,7 +327,6 @@ def _fit_profile(args):
 
 
 def run(args: argparse.Namespace) -> int:
-    from ._errors import AfmFileError
 
     _check_flags(args)
     try:
@@ -373,5 +337,5 @@ def run(args: argparse.Namespace) -> int:
                 return _measure_directory(args)
             return _measure_one(args)
     except AfmFileError as error:
-        raise _input_error()(str(error)) from None
-    raise _input_error()(f"{args.command}: not a command of rippljax.afm")
+        raise InputError(str(error)) from None
+    raise InputError(f"{args.command}: not a command of rippljax.afm")

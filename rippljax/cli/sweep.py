@@ -2,11 +2,18 @@
 
 from __future__ import annotations
 
-import argparse
 import json
 
-from .cli import (InputError, _add_scene_flags, _check_output_path, _finite_float, _number, observables_record,
-                  steps_set_by_hand)
+import jax
+import numpy as np
+
+import rippljax as rj
+
+from .. import regimes
+from ..plotting import plot_sweeps
+from ..sweeps import sweep
+from .common import (InputError, add_scene_flags, check_output_path, finite_float, number, observables_record,
+                     scene_and_solver, steps_set_by_hand)
 
 #: --param name -> (Scene field, unit, figure-4 range around figure 3(a) used by ``--param all``)
 SWEEP_PARAMS = {
@@ -18,11 +25,11 @@ SWEEP_PARAMS = {
 
 def add_parser(sub):
     p = sub.add_parser("sweep", help="observables against N, v or k (the paper's figure 4)")
-    _add_scene_flags(p)
+    add_scene_flags(p)
     p.add_argument("--param", choices=[*SWEEP_PARAMS, "all"], required=True,
                    help="swept parameter; 'all' runs the three panels of figure 4 over default ranges")
-    p.add_argument("--from", dest="start", type=_finite_float("--from"), help="first value (unit of --param)")
-    p.add_argument("--to", dest="stop", type=_finite_float("--to"), help="last value (unit of --param)")
+    p.add_argument("--from", dest="start", type=finite_float("--from"), help="first value (unit of --param)")
+    p.add_argument("--to", dest="stop", type=finite_float("--to"), help="last value (unit of --param)")
     p.add_argument("--num", type=int, default=64, help="number of points [64]")
     p.add_argument("--fixed-N0", action="store_true",
                    help="keep N0 fixed while N varies (default: N0/N fixed, as in the paper's figure 4(a))")
@@ -32,37 +39,31 @@ def add_parser(sub):
     p.add_argument("--force", action="store_true", help="overwrite an existing --plot file")
 
     c = sub.add_parser("critical", help="numeric critical N, v or k beside the analytic criterion")
-    _add_scene_flags(c)
+    add_scene_flags(c)
     c.add_argument("--param", choices=list(SWEEP_PARAMS), required=True, help="N (N0/N kept), v or k")
-    c.add_argument("--rtol", type=_finite_float("--rtol"), default=1e-3, help="relative bracket width [1e-3]")
+    c.add_argument("--rtol", type=finite_float("--rtol"), default=1e-3, help="relative bracket width [1e-3]")
     c.add_argument("--json", action="store_true", help="print one JSON object")
 
     r = sub.add_parser("regimes", help="critical Γ of ripples (Γ_c), bumps (Γ_b) and permanent stick (Γ_u)")
     law = r.add_mutually_exclusive_group()
     law.add_argument("--pileup", choices=["1d", "3d"], default="1d", help="pile-up law [1d]")
-    law.add_argument("--alpha", type=_finite_float("--alpha"), default=None, help="pile-up factor α")
+    law.add_argument("--alpha", type=finite_float("--alpha"), default=None, help="pile-up factor α")
     r.add_argument("--x64", action="store_true", help="compute in float64")
     r.add_argument("--json", action="store_true", help="print one JSON object")
 
 
 def run(args) -> int:
     if getattr(args, "x64", False):
-        import jax
-
         jax.config.update("jax_enable_x64", True)
-    return {"sweep": _sweep, "critical": _critical, "regimes": _regimes}[args.command](args)
+    return {"sweep": _sweep, "critical": _critical, "regimes": _regimes_command}[args.command](args)
 
 
 def _base(args):
-    from .cli import _scene_and_solver
-
-    scene, solver, _, _, _ = _scene_and_solver(args)
+    scene, solver, _, _, _ = scene_and_solver(args)
     return scene, solver
 
 
 def _values(args, param):
-    import numpy as np
-
     if args.param == "all":
         if args.start is not None or args.stop is not None:
             raise InputError("--from/--to: not used with --param all (it runs figure 4's ranges)")
@@ -84,19 +85,14 @@ def _transition(x, rippled):
 
 
 def _sweep(args):
-    import numpy as np
-
-    from . import _regimes
-    from ._sweep import sweep
-
     if args.num < 2:
         raise InputError(f"--num: at least 2 points, got {args.num}")
     if args.chunk_size < 1:
         raise InputError(f"--chunk-size: must be >= 1, got {args.chunk_size}")
-    _check_output_path("--plot", args.plot, args.force)
+    check_output_path("--plot", args.plot, args.force)
     scene, solver = _base(args)
     params = list(SWEEP_PARAMS) if args.param == "all" else [args.param]
-    criterion_gamma = _regimes.criterion_gamma(float(scene.alpha))
+    criterion_gamma = regimes.criterion_gamma(float(scene.alpha))
     records, panels = [], []
     for param in params:
         field, unit, _ = SWEEP_PARAMS[param]
@@ -113,8 +109,6 @@ def _sweep(args):
         panels.append({"param": param, "field": field, "unit": unit, "x": x, "observables": obs,
                        "numeric": _transition(x, np.asarray(obs.rippled)), "criterion": criterion})
     if args.plot:
-        from ._plotting import plot_sweeps
-
         plot_sweeps(panels, args.plot)
     if args.json:
         print(json.dumps(records))
@@ -127,25 +121,21 @@ def _sweep(args):
 
 
 def _criterion_value(scene, param, Gamma_crit, fixed_N0):
-    from ._regimes import param_at_gamma
-
     if float(scene.Gamma) <= 0 or (param == "N" and fixed_N0):
         return None  # with N0 fixed, Γ does not depend on N
-    return param_at_gamma(scene, param, Gamma_crit)
+    return regimes.param_at_gamma(scene, param, Gamma_crit)
 
 
 def _critical(args):
-    from . import _regimes
-
     if not (0 < args.rtol < 0.5):
         raise InputError(f"--rtol: must lie in (0, 0.5), got {args.rtol}")
     scene, solver = _base(args)
     if not steps_set_by_hand(args) and args.accuracy is None:
-        solver = None  # the finer tracker that critical values use by default (_regimes.THRESHOLD_TRACKER)
+        solver = None  # the finer tracker that critical values use by default (regimes.THRESHOLD_TRACKER)
     if float(scene.N0_J_s) <= 0:
         raise InputError("--N0: must be positive for a critical value (Γ = 0 never ripples)")
     try:
-        value = _regimes.critical_value(scene, args.param, solver=solver, rtol=args.rtol)
+        value = regimes.critical_value(scene, args.param, solver=solver, rtol=args.rtol)
     except ValueError as error:
         raise InputError(str(error)) from None
     out = {
@@ -168,15 +158,11 @@ def _critical(args):
     return 0
 
 
-def _regimes(args):
-    import rippljax as rj
-
-    from . import _regimes
-
+def _regimes_command(args):
     if args.alpha is not None and not (0 <= args.alpha < 1):
         raise InputError(f"--alpha: must lie in [0, 1), got {args.alpha}")
     scene = rj.make_scene(pileup=args.pileup if args.alpha is None else "custom", alpha=args.alpha)
-    b = _regimes.regime_bounds(scene, progress=True)
+    b = regimes.regime_bounds(scene, progress=True)
     out = {
         "pileup": scene.pileup,
         "alpha": b.alpha,
@@ -187,14 +173,14 @@ def _regimes(args):
         "Gamma_c_criterion": b.Gamma_c_criterion,
         "trace_width_over_sigma": b.trace_width_over_sigma,
         "definitions": {
-            "Gamma_c": f"smallest Γ with >= 2 slips in the steady part of a {_regimes.REGIME_LINE:g}σ line",
+            "Gamma_c": f"smallest Γ with >= 2 slips in the steady part of a {regimes.REGIME_LINE:g}σ line",
             "Gamma_b": "ripples -> bumps: λ equals one stick trace's width (|S| > 1 % of its peak)",
             "Gamma_u": "permanent stick, infinite line: pole of λ = C(Γ_u − Γ)^-p fitted to lines of up to "
-                       f"{_regimes.UPPER_EDGE_LINE:g}σ near the edge",
+                       f"{regimes.UPPER_EDGE_LINE:g}σ near the edge",
         },
     }
     if args.json:
-        print(json.dumps({k: (_number(v) if isinstance(v, float) else v) for k, v in out.items()}))
+        print(json.dumps({k: (number(v) if isinstance(v, float) else v) for k, v in out.items()}))
     else:
         print(f"Γ_c = {b.Gamma_c:.4f} (criterion {b.Gamma_c_criterion:.4f}), Γ_b = {b.Gamma_b:.4f}, "
               f"Γ_u = {b.Gamma_u:.4f} ± {b.Gamma_u_err:.4f}")

@@ -29,10 +29,10 @@ from typing import NamedTuple
 import jax
 import numpy as np
 
-from ._kernel import kernel
-from ._scene import Scene
-from ._solver import SmoothTracker
-from ._sweep import simulate_dimensionless
+from .model.kernel import kernel
+from .model.scene import Scene
+from .solvers.trackers import SmoothTracker
+from .sweeps import simulate_dimensionless
 
 #: Parameters with a critical value, and their units.
 CRITICAL_UNITS = {"N": "nm/s", "v": "um/s", "k": "N/m"}

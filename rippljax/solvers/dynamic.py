@@ -60,17 +60,12 @@ import jax
 import jax.numpy as jnp
 from jax import lax
 
-from ._hermite import hermite
-from ._kernel import KERNEL_REACH, kernel_d1_d2
-from ._scene import Scene
-from ._solver import Carry, Layout, layout_for
-from ._slips import record_slip
+from .hermite import hermite
+from ..model.kernel import KERNEL_REACH, kernel_d1_d2
+from ..model.scene import Scene
+from .trackers import GRID_MARGIN, Carry, Layout, layout_for
+from .slips import record_slip
 
-#: Grid margin (σ) both sides of the line; must equal the one ``layout_for`` sizes the grid with.
-try:  # robust to the trackers' module renaming its constants
-    from ._solver import GRID_MARGIN
-except ImportError:  # pragma: no cover
-    GRID_MARGIN = KERNEL_REACH + 1.0
 #: Window (σ) around the step's start position: behind it the kernel's reach plus
 #: room for a tip that swings back; ahead of it the reach plus room for a slip
 #: (past the window the surface is untouched, so the force there is the spring's alone).
@@ -132,7 +127,7 @@ class DynamicTip(eqx.Module):
 
     def simulate(self, scene: Scene, *, layout: Layout | None = None):
         """One line with this tip: a :class:`rippljax.Simulation` that :func:`rippljax.observables` reads."""
-        from ._simulate import concrete_length_over_sigma
+        from ..simulation import concrete_length_over_sigma
 
         self.validate()
         if layout is None:
@@ -373,7 +368,7 @@ def _vector_field_inertial(t, y, args):
 
 @functools.partial(jax.jit, static_argnames=("layout",))
 def _simulate_dynamic(scene: Scene, tip_model: DynamicTip, layout: Layout):
-    from ._simulate import simulation_from_line
+    from ..simulation import simulation_from_line
 
     raw = solve_dynamic_line(scene, tip_model, layout)
     return simulation_from_line(scene, raw, raw.carry.slips)

@@ -1,13 +1,15 @@
-"""``sweep``: the observables over a 1-D or 2-D grid of N, N0, k, v, σ, batched with ``vmap``.
+"""The batch driver: many lines of one pile-up law, each distinct dimensionless key run once.
 
 The tip's motion depends on Γ = N0/(kσv), α and L/σ alone (DESIGN.md section
-2), and λ/σ, A·v/(Nσ) with it. So a sweep first maps every grid point to its
-dimensionless key (Γ, L/σ), simulates each distinct key once (a sweep over N
-with N0 fixed is one line), then scales back: λ by σ, heights by Nσ/v.
+2), and λ/σ, A·v/(Nσ) with it. So a batch maps every requested line to its
+dimensionless key (Γ, L/σ), simulates each distinct key once, and returns the
+dimensionless observables; callers scale back (λ by σ, heights by Nσ/v).
 
 Distinct keys are run in fixed-size chunks of a ``vmap``-ed, ``jit``-ed line
-(memory stays bounded for any sweep size; one compile per chunk shape and line
-length), each chunk sharded along its batch axis over the given devices.
+(memory stays bounded for any batch size; one compile per chunk shape and line
+length), each chunk sharded along its batch axis over the given devices (or
+all hosts' under ``jax.distributed``), with progress on stderr and a check that
+every line reached its end.
 """
 
 from __future__ import annotations
@@ -16,82 +18,20 @@ import functools
 import math
 import sys
 import time
-from typing import Callable, Mapping, NamedTuple, Sequence
+from typing import Callable
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
-from ._observables import Observables, observables
-from ._scene import Scene
-from ._simulate import ended_short_message, simulate
-from ._solver import SmoothTracker, layout_for
+from .line_observables import observables
+from .model.scene import Scene
+from .simulation import ended_short_message, simulate
+from .solvers.trackers import SmoothTracker, layout_for
 
-#: Parameters a sweep may vary (Scene field names, units in the names).
-SWEEPABLE = ("N_nm_s", "N0_J_s", "k_N_m", "v_um_s", "sigma_nm")
 #: Relative rounding under which two Γ (or L/σ) count as the same run.
 KEY_DIGITS = 9
-
-
-class SweepResult(NamedTuple):
-    """Observables over a sweep grid.
-
-    params: every Scene parameter on the grid (name -> array of the grid's
-    shape, so a tied N0 is visible). observables: :class:`Observables` whose
-    fields are NumPy arrays of that shape. n_simulated: distinct lines actually
-    run (points sharing Γ and L/σ share one line).
-    """
-
-    params: dict
-    observables: Observables
-    n_simulated: int
-
-
-def _grid(axes: Mapping[str, Sequence[float]]):
-    if not 1 <= len(axes) <= 2:
-        raise ValueError(f"axes: sweep one parameter or a 2-D grid of two, got {list(axes)}")
-    for name in axes:
-        if name not in SWEEPABLE:
-            raise ValueError(f"axes: {name!r} cannot be swept; choose from {', '.join(SWEEPABLE)}")
-    values = []
-    for name, v in axes.items():
-        v = np.asarray(v, dtype=np.float64)
-        if v.ndim != 1 or v.size == 0:
-            raise ValueError(f"{name}: expected a non-empty 1-D sequence of values")
-        if not np.all(np.isfinite(v)):
-            raise ValueError(f"{name}: all values must be finite")
-        values.append(v)
-    return dict(zip(axes, np.meshgrid(*values, indexing="ij")))
-
-
-def point_parameters(scene: Scene, axes: Mapping[str, Sequence[float]], *, scale_N0_with_N: bool = False) -> dict:
-    """Every Scene parameter at every grid point (float64 NumPy arrays).
-
-    scale_N0_with_N: keep N0/N at the scene's ratio while N varies, as the
-    paper's figures 3(b) and 4(a) do (both follow the normal load), so that a
-    sweep over N crosses the critical value N_c. Off, N changes the heights only.
-    """
-    grid = _grid(axes)
-    shape = next(iter(grid.values())).shape
-    params = {name: np.full(shape, float(getattr(scene, name))) for name in SWEEPABLE}
-    params["length_um"] = np.full(shape, float(scene.length_um))
-    params.update(grid)
-    if scale_N0_with_N and "N_nm_s" in grid and "N0_J_s" not in grid:
-        params["N0_J_s"] = grid["N_nm_s"] * (float(scene.N0_J_s) / float(scene.N_nm_s))
-    for name in ("k_N_m", "v_um_s", "sigma_nm"):
-        if np.any(params[name] <= 0):
-            raise ValueError(f"{name}: must be positive at every sweep point")
-    for name in ("N_nm_s", "N0_J_s"):
-        if np.any(params[name] < 0):
-            raise ValueError(f"{name}: must not be negative at any sweep point")
-    return params
-
-
-def _dimensionless_keys(params):
-    Gamma = params["N0_J_s"] * 1e15 / (params["k_N_m"] * params["sigma_nm"] * params["v_um_s"])
-    L_over_sigma = params["length_um"] * 1e3 / params["sigma_nm"]
-    return Gamma, L_over_sigma
 
 
 def _round(x):
@@ -227,44 +167,3 @@ def simulate_dimensionless(
     return {name: values[inverse] for name, values in out.items()} | {"n_simulated": total}
 
 
-def sweep(
-    scene: Scene,
-    axes: Mapping[str, Sequence[float]],
-    *,
-    solver=None,
-    scale_N0_with_N: bool = False,
-    chunk_size: int = 64,
-    devices=None,
-    progress: bool | Callable[[int], None] | None = None,
-) -> SweepResult:
-    """Observables of ``scene`` over a grid of one or two of N, N0, k, v, σ.
-
-    axes: ``{"k_N_m": [...]}`` or two such entries (a 2-D grid, ``ij`` order).
-    chunk_size: lines per compiled batch (bounds memory). devices: the devices
-    to shard each batch over (default all local ones; under
-    ``jax.distributed`` pass ``jax.devices()``). progress: print progress to
-    stderr (default: when more than one chunk), or a callable taking the
-    number of lines done.
-    """
-    params = point_parameters(scene, axes, scale_N0_with_N=scale_N0_with_N)
-    shape = params["sigma_nm"].shape
-    Gamma, L_over_sigma = _dimensionless_keys(params)
-    if np.any(L_over_sigma <= 0):
-        raise ValueError("length_um: must be positive")
-    result = simulate_dimensionless(
-        scene, Gamma, L_over_sigma, solver=solver, chunk_size=chunk_size, devices=devices, progress=progress
-    )
-    sigma = params["sigma_nm"]
-    height_scale = params["N_nm_s"] * sigma / (params["v_um_s"] * 1e3)
-    rippled = result["rippled"].reshape(shape)
-    obs = Observables(
-        wavelength_nm=np.where(rippled, result["wavelength_over_sigma"].reshape(shape) * sigma, np.nan),
-        amplitude_nm=result["amplitude_scaled"].reshape(shape) * height_scale,
-        max_height_nm=result["max_height_scaled"].reshape(shape) * height_scale,
-        n_slips=result["n_slips"].reshape(shape),
-        rippled=rippled,
-        Gamma=Gamma.reshape(shape),
-        smooth_wavelength_nm=result["smooth_wavelength_over_sigma"].reshape(shape) * sigma,
-        smooth_amplitude_nm=result["smooth_amplitude_scaled"].reshape(shape) * height_scale,
-    )
-    return SweepResult(params=params, observables=obs, n_simulated=result["n_simulated"])

@@ -15,11 +15,11 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from ._observables import observables
-from ._scene import Scene
-from ._simulate import simulate
-from ._solver import SmoothTracker, layout_for
-from ._sweep import SWEEPABLE, point_parameters
+from .line_observables import observables
+from .model.scene import Scene
+from .simulation import simulate
+from .solvers.trackers import SmoothTracker, layout_for
+from .sweeps import SWEEPABLE, point_parameters
 
 
 class Elasticities(NamedTuple):

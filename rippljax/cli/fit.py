@@ -1,29 +1,15 @@
-"""``rippljax fit FILE.csv``: fit a measured series (schema in fitting/_measurements.py).
-
-Module-level imports stay light (argparse/stdlib); JAX loads inside :func:`run`.
-"""
+"""``rippljax fit FILE.csv``: fit a measured series (schema in fitting/measurements.py)."""
 
 from __future__ import annotations
 
-import argparse
 import json
-import math
 import os
 import sys
 
+from fitting import MeasurementError, fit, read_series, simulator_check
+from fitting.plot import plot_fit
 
-def fix_argument(text):
-    """``--fix NAME=VALUE`` -> (name, positive finite value); shared by ``fit`` and ``fit-profile``."""
-    name, sep, value = text.partition("=")
-    if not sep or not name.strip():
-        raise argparse.ArgumentTypeError(f"--fix: expected NAME=VALUE (e.g. k_N_m=2), got {text!r}")
-    try:
-        number = float(value)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"--fix: {name.strip()}: expected a number, got {value!r}") from None
-    if not math.isfinite(number) or number <= 0:
-        raise argparse.ArgumentTypeError(f"--fix: {name.strip()}: must be a positive finite number, got {value!r}")
-    return name.strip(), number
+from .common import InputError, check_output_path, fix_argument
 
 
 def add_parser(subparsers):
@@ -60,14 +46,9 @@ def _fmt(value, err):
 
 
 def run(args) -> int:
-    from rippljax.cli import InputError, _check_output_path
-
-    _check_output_path("--plot", args.plot, args.force)
+    check_output_path("--plot", args.plot, args.force)
     if args.starts < 1:
         raise InputError(f"--starts: must be >= 1, got {args.starts}")
-    from ._fit import fit
-    from ._measurements import MeasurementError, read_series
-
     try:
         series = read_series(args.file)
     except MeasurementError as error:
@@ -81,14 +62,10 @@ def run(args) -> int:
                  n_starts=args.starts, progress=not args.quiet)
     out = result.to_json()
     if args.simulate_check:
-        from ._simulate_series import simulator_check
-
         if not args.quiet:
             sys.stderr.write("fit: simulating every row at the fitted parameters (one vmapped simulation) ...\n")
         out["simulator_check"] = simulator_check(result, series)
     if args.plot:
-        from ._plot import plot_fit
-
         plot_fit(result, series, args.plot)
     if args.json:
         print(json.dumps(out))
