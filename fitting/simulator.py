@@ -1,4 +1,4 @@
-"""A whole series as one batched simulation: every row becomes a scene, one ``vmap`` of ``rippljax.simulate``.
+"""A whole series as one batched simulation: every row becomes a line of the batch driver (``rippljax.batch``).
 
 Used to check a fit through the real simulator (not the master-curve
 surrogate): :func:`simulator_check` simulates each row at the fitted
@@ -12,11 +12,12 @@ from __future__ import annotations
 import math
 from typing import NamedTuple
 
-import jax
 import jax.numpy as jnp
 import numpy as np
 
 import rippljax as rj
+from rippljax.batch import run_lines
+from rippljax.model import groups
 
 
 class SeriesSimulation(NamedTuple):
@@ -38,37 +39,28 @@ def line_length_over_sigma(wavelength_over_sigma, minimum=400.0, maximum=6400.0)
 
 
 def simulate_series(N_nm_s, N0_J_s, k_N_m, sigma_nm, v_um_s, *, pileup="1d", length_over_sigma=400.0,
-                    solver=None) -> SeriesSimulation:
-    """Simulate one line per row (arrays of equal length; σ must be one value), batched with ``vmap``."""
-    solver = rj.SmoothTracker() if solver is None else solver
+                    solver=None, progress=False) -> SeriesSimulation:
+    """Simulate one line per row (arrays of equal length; σ must be one value) through the batch driver."""
     sigma = float(np.asarray(sigma_nm).reshape(-1)[0])
     n = np.size(v_um_s)
-    length_um = length_over_sigma * sigma * 1e-3
-    layout = rj.layout_for(length_over_sigma, solver)
-    dtype = jnp.result_type(float)
 
     def col(x):
-        return jnp.broadcast_to(jnp.asarray(x, dtype), (n,))
+        return np.broadcast_to(np.asarray(x, np.float64), (n,))
 
     N, N0, k, v = col(N_nm_s), col(N0_J_s), col(k_N_m), col(v_um_s)
-    base = rj.make_scene(sigma_nm=sigma, length_um=length_um, pileup=pileup, lateral_force=True)
-    L_nm = length_um * 1e3
-
-    @jax.jit
-    def run(N, N0, k, v):
-        def one(N, N0, k, v):
-            sim = rj.simulate(base.replace(N_nm_s=N, N0_J_s=N0, k_N_m=k, v_um_s=v), solver, layout=layout)
-            obs = rj.observables(sim)
-            s = sim.support_nm
-            steady = (s >= 0.2 * L_nm) & (s <= 0.8 * L_nm)
-            force = jnp.max(jnp.where(steady, sim.lateral_force_nN, -jnp.inf))
-            return obs.wavelength_nm, obs.amplitude_nm, force, obs.rippled, obs.Gamma
-
-        return jax.vmap(one)(N, N0, k, v)
-
-    lam, amp, force, rippled, Gamma = (np.asarray(o) for o in run(N, N0, k, v))
-    return SeriesSimulation(lam.astype(float), amp.astype(float), force.astype(float), rippled.astype(bool),
-                            Gamma.astype(float), float(length_over_sigma))
+    Gamma = groups.gamma(N0, k, sigma, v)
+    scene = rj.make_scene(sigma_nm=sigma, pileup=pileup, lateral_force=True)
+    out = run_lines(scene, Gamma, np.full(n, float(length_over_sigma)), solver=solver, progress=progress,
+                    label="series")
+    rippled = out["rippled"].astype(bool)
+    return SeriesSimulation(
+        wavelength_nm=np.where(rippled, out["wavelength_over_sigma"] * sigma, np.nan),
+        amplitude_nm=out["amplitude_scaled"] * groups.height_scale_nm(N, sigma, v),
+        lateral_force_max_nN=out["lateral_force_max_over_k_sigma"] * groups.force_scale_nN(k, sigma),
+        rippled=rippled,
+        Gamma=Gamma,
+        length_over_sigma=float(length_over_sigma),
+    )
 
 
 def simulator_check(result, series, *, length_over_sigma=None) -> dict:

@@ -4,15 +4,15 @@ from .model.kernel import alpha_1d, alpha_3d, kernel, kernel_curvature_at_centre
 from .line_observables import Observables, observables
 from .model.steady import steady_taper
 from .model.scene import Outputs, Scene, figure_3, make_scene, validate_scene
-from .simulation import Simulation, simulate
-from .solvers.trackers import QuasistaticTracker, SmoothTracker, Layout, layout_for, SOLVERS
+from .simulation import Simulation, layout_for, simulate
+from .solvers import SOLVERS, AbstractTipSolver, DynamicTip, Layout, QuasistaticTracker, SmoothTracker
 from .master import MasterCurves, master_curves
 from .sweeps import SweepResult, sweep
 from .regimes import CriticalValue, RegimeBounds, classify, critical_gamma, critical_value, criterion_gamma, regime_bounds
 from .sensitivity import Elasticities, elasticities
-from .solvers.dynamic import DynamicTip
 
 __all__ = [
+    "AbstractTipSolver",
     "DynamicTip",
     "CriticalValue",
     "Elasticities",

@@ -26,9 +26,10 @@ import numpy as np
 from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
 from .line_observables import observables
+from .model import groups
 from .model.scene import Scene
-from .simulation import ended_short_message, simulate
-from .solvers.trackers import SmoothTracker, layout_for
+from .simulation import ended_short_message, layout_for, simulate
+from .solvers.smooth import SmoothTracker
 
 #: Relative rounding under which two Γ (or L/σ) count as the same run.
 KEY_DIGITS = 9
@@ -46,34 +47,55 @@ def _device_mesh(devices):
     return Mesh(np.asarray(devices), ("batch",))
 
 
-@functools.partial(jax.jit, static_argnames=("solver", "layout"))
-def _batched_observables(base: Scene, Gamma, n0_per_gamma, solver, layout):
-    # module-level and jitted on (solver, layout) only, so repeated sweeps reuse the compile;
-    # the batch's sharding follows the input's (placed by the caller)
-    def one(G):
-        sim = simulate(base.replace(N0_J_s=G * n0_per_gamma), solver, layout=layout)
-        return observables(sim), sim.complete
+def dimensionless_observables(scene: Scene, solver, layout):
+    """The default per-line program: the observables in their dimensionless form, and completeness.
 
-    return jax.vmap(one)(Gamma)
+    λ/σ (``wavelength_over_sigma``, NaN without ripples, and its smooth
+    surrogate), heights over Nσ/v (``amplitude_scaled``, ``max_height_scaled``,
+    ``smooth_amplitude_scaled``), ``n_slips``, ``rippled`` and, when the scene
+    records the lateral force, F_L,max/(kσ) (``lateral_force_max_over_k_sigma``).
+    """
+    sim = simulate(scene, solver, layout=layout, throw=False)
+    obs = observables(sim)
+    sigma, height = scene.sigma_nm, scene.height_scale_nm
+    out = {
+        "wavelength_over_sigma": obs.wavelength_nm / sigma,
+        "smooth_wavelength_over_sigma": obs.smooth_wavelength_nm / sigma,
+        "amplitude_scaled": obs.amplitude_nm / height,
+        "max_height_scaled": obs.max_height_nm / height,
+        "smooth_amplitude_scaled": obs.smooth_amplitude_nm / height,
+        "n_slips": obs.n_slips,
+        "rippled": obs.rippled,
+    }
+    if obs.lateral_force_max_nN is not None:
+        out["lateral_force_max_over_k_sigma"] = obs.lateral_force_max_nN / scene.force_scale_nN
+    return out, sim.complete
+
+
+@functools.partial(jax.jit, static_argnames=("program", "layout"))
+def _run_chunk(base: Scene, Gamma, n0_per_gamma, program, solver, layout):
+    # module-level and jitted on (program, layout) and the solver's structure, so repeated
+    # batches reuse the compile; the batch's sharding follows the input's (placed by the caller)
+    return jax.vmap(lambda G: program(base.replace(N0_J_s=G * n0_per_gamma), solver, layout))(Gamma)
 
 
 class _ChunkRunner:
-    """One vmapped line for a given (L/σ, chunk size), its batch sharded over a device mesh."""
+    """One vmapped program for a given (L/σ, chunk size), its batch sharded over a device mesh."""
 
-    def __init__(self, scene: Scene, solver, L_over_sigma: float, chunk: int, mesh: Mesh):
+    def __init__(self, scene: Scene, solver, L_over_sigma: float, chunk: int, mesh: Mesh, program):
         self.layout = layout_for(L_over_sigma, solver)
         self.sharding = NamedSharding(mesh, PartitionSpec("batch"))
         self.chunk = chunk
         self.solver = solver
+        self.program = program
         # Canonical scene of this line length: σ, k, v fixed at the scene's, L set
         # from L/σ; each lane gets its Γ through N0, heights come out per unit Nσ/v.
         sigma, k, v = float(scene.sigma_nm), float(scene.k_N_m), float(scene.v_um_s)
         self.base = scene.replace(length_um=L_over_sigma * sigma * 1e-3, N_nm_s=1.0)
-        self.n0_per_gamma = k * sigma * v * 1e-15
-        self.sigma, self.height_scale = sigma, float(self.base.height_scale_nm)
+        self.n0_per_gamma = groups.n0_for_gamma(1.0, k, sigma, v)
 
     def fn(self, x):
-        return _batched_observables(self.base, x, self.n0_per_gamma, self.solver, self.layout)
+        return _run_chunk(self.base, x, self.n0_per_gamma, self.program, self.solver, self.layout)
 
     def __call__(self, Gamma: np.ndarray) -> dict:
         n = Gamma.size
@@ -81,34 +103,26 @@ class _ChunkRunner:
         dtype = jnp.zeros(()).dtype  # float32, or float64 under jax_enable_x64
         if jax.process_count() == 1:
             x = jax.device_put(jnp.asarray(padded, dtype), self.sharding)
-            obs, complete = jax.device_get(self.fn(x))
+            out, complete = jax.device_get(self.fn(x))
         else:  # jax.distributed: every process holds the whole (small) input, feeds its own shards
             from jax.experimental import multihost_utils
 
             host = np.asarray(padded, dtype)
             x = jax.make_array_from_callback(host.shape, self.sharding, lambda index: host[index])
-            obs, complete = multihost_utils.process_allgather(self.fn(x), tiled=True)
+            out, complete = multihost_utils.process_allgather(self.fn(x), tiled=True)
         short = ~np.asarray(complete, bool)[:n]
         if short.any():  # see rippljax.Simulation.complete
             raise ValueError(f"length_um: {ended_short_message(f'the line at Γ = {float(Gamma[short][0]):.6g}')}")
-        return {
-            "wavelength_over_sigma": np.asarray(obs.wavelength_nm, np.float64)[:n] / self.sigma,
-            "smooth_wavelength_over_sigma": np.asarray(obs.smooth_wavelength_nm, np.float64)[:n] / self.sigma,
-            "amplitude_scaled": np.asarray(obs.amplitude_nm, np.float64)[:n] / self.height_scale,
-            "max_height_scaled": np.asarray(obs.max_height_nm, np.float64)[:n] / self.height_scale,
-            "smooth_amplitude_scaled": np.asarray(obs.smooth_amplitude_nm, np.float64)[:n] / self.height_scale,
-            "n_slips": np.asarray(obs.n_slips)[:n],
-            "rippled": np.asarray(obs.rippled)[:n],
-        }
+        return jax.tree_util.tree_map(lambda a: np.asarray(a)[:n], out)
 
 
-def _progress_printer(enabled, total_lines):
+def _progress_printer(enabled, total_lines, label):
     start = time.perf_counter()
 
     def report(done):
         if enabled:
             elapsed = time.perf_counter() - start
-            sys.stderr.write(f"\rsweep: {done}/{total_lines} lines simulated, {elapsed:.1f} s")
+            sys.stderr.write(f"\r{label}: {done}/{total_lines} lines simulated, {elapsed:.1f} s")
             if done == total_lines:
                 sys.stderr.write("\n")
             sys.stderr.flush()
@@ -116,26 +130,47 @@ def _progress_printer(enabled, total_lines):
     return report
 
 
-def simulate_dimensionless(
+def run_lines(
     scene: Scene,
     Gamma: np.ndarray,
     L_over_sigma: np.ndarray,
     *,
+    program: Callable = dimensionless_observables,
     solver=None,
     chunk_size: int = 64,
     devices=None,
     progress: bool | Callable[[int], None] | None = None,
+    label: str = "batch",
 ) -> dict:
-    """Dimensionless observables (λ/σ, A/(Nσ/v), ...) at each (Γ, L/σ), each distinct pair run once.
+    """Run ``program`` on the line of each (Γ, L/σ), each distinct pair once, and gather the results.
 
-    The scene supplies α (its pile-up law) and the solver resolution is in σ,
-    so the answers depend on Γ and L/σ only.
+    Arguments:
+        scene: supplies α (its pile-up law), σ, k, v of the canonical lines and their outputs.
+        Gamma, L_over_sigma: the lines wanted (any shape, flattened; equal to
+            :data:`KEY_DIGITS` significant digits is the same line).
+        program: ``program(scene, solver, layout) -> (pytree, complete)`` for one
+            line (traced, ``vmap``-ed); default :func:`dimensionless_observables`.
+        solver: the tip solver (default :class:`~rippljax.SmoothTracker`).
+        chunk_size: lines per compiled batch (bounds memory); devices: the devices
+            to shard each batch over (default all local ones; under
+            ``jax.distributed`` pass ``jax.devices()``); progress: print progress
+            to stderr (default: when more than one chunk), or a callable taking the
+            number of lines done; label: the progress line's name.
+
+    Returns:
+        The program's pytree with NumPy leaves of leading size ``Gamma.size``, in
+        the input order, and ``n_simulated``: the distinct lines run. Raises
+        ValueError naming Γ when a line did not reach its end.
     """
     solver = SmoothTracker() if solver is None else solver
-    if chunk_size < 1:
+    if int(chunk_size) < 1:
         raise ValueError(f"chunk_size: must be >= 1, got {chunk_size}")
     Gamma = np.asarray(Gamma, np.float64).ravel()
     L_over_sigma = np.asarray(L_over_sigma, np.float64).ravel()
+    if Gamma.size == 0 or Gamma.size != L_over_sigma.size:
+        raise ValueError(f"Gamma: expected one value per line ({L_over_sigma.size} lengths), got {Gamma.size}")
+    if not (np.all(np.isfinite(Gamma)) and np.all(Gamma >= 0)):
+        raise ValueError("Gamma: every line needs a finite Γ >= 0 (N0 >= 0; k, σ, v > 0)")
     keys = np.stack([_round(Gamma), _round(L_over_sigma)], axis=1)
     unique, inverse = np.unique(keys, axis=0, return_inverse=True)
     inverse = inverse.ravel()
@@ -146,24 +181,28 @@ def simulate_dimensionless(
         report = progress
     else:
         show = (total > chunk_size) if progress is None else bool(progress)
-        report = _progress_printer(show, total)
+        report = _progress_printer(show, total, label)
 
-    out = {}
+    parts, rows_of = [], []
     done = 0
     for L in np.unique(unique[:, 1]):
         rows = np.nonzero(unique[:, 1] == L)[0]
         chunk = min(chunk_size, len(rows))
         chunk = n_devices * math.ceil(chunk / n_devices)  # each device gets an equal share
-        runner = _ChunkRunner(scene, solver, float(L), chunk, mesh)
+        runner = _ChunkRunner(scene, solver, float(L), chunk, mesh, program)
         for start in range(0, len(rows), chunk):
             part = rows[start:start + chunk]
-            result = runner(unique[part, 0])
-            for name, values in result.items():
-                if name not in out:
-                    out[name] = np.zeros(total, values.dtype)
-                out[name][part] = values
+            parts.append(runner(unique[part, 0]))
+            rows_of.append(part)
             done += len(part)
             report(done)
-    return {name: values[inverse] for name, values in out.items()} | {"n_simulated": total}
+    order = np.argsort(np.concatenate(rows_of))
+    gathered = jax.tree_util.tree_map(lambda *leaves: np.concatenate(leaves)[order][inverse], *parts)
+    return gathered | {"n_simulated": total} if isinstance(gathered, dict) else (gathered, total)
 
 
+def simulate_dimensionless(scene: Scene, Gamma, L_over_sigma, *, solver=None, chunk_size: int = 64, devices=None,
+                           progress=None) -> dict:
+    """The dimensionless observables (:func:`dimensionless_observables`) at each (Γ, L/σ): :func:`run_lines`."""
+    return run_lines(scene, Gamma, L_over_sigma, solver=solver, chunk_size=chunk_size, devices=devices,
+                     progress=progress, label="sweep")

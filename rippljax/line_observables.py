@@ -22,10 +22,21 @@ import jax
 import jax.numpy as jnp
 
 from .simulation import Simulation
-from .model.steady import steady_taper
+from .model.steady import in_steady_part, steady_taper
 
 
 class Observables(NamedTuple):
+    """The observables of one line (fields are arrays; batched by ``vmap`` like any pytree).
+
+    wavelength_nm: λ, the mean spacing of the slips landing in the steady part
+    (NaN without ripples); amplitude_nm: A, half the peak-to-valley height of
+    the steady part; max_height_nm: its maximum; n_slips: slips on the whole
+    line; rippled: at least two slips land in the steady part; Gamma: Γ;
+    smooth_wavelength_nm, smooth_amplitude_nm: the differentiable surrogates;
+    lateral_force_max_nN: the largest F_L = k(vt − x0) while the support is in
+    the steady part (None unless the scene records the lateral force).
+    """
+
     wavelength_nm: jax.Array
     amplitude_nm: jax.Array
     max_height_nm: jax.Array
@@ -34,38 +45,57 @@ class Observables(NamedTuple):
     Gamma: jax.Array
     smooth_wavelength_nm: jax.Array
     smooth_amplitude_nm: jax.Array
+    lateral_force_max_nN: jax.Array | None = None
 
 
 def observables(sim: Simulation) -> Observables:
-    """λ, A, max height, slip count, ``rippled`` and Γ of one line (jit/vmap/grad friendly)."""
-    scene, slips = sim.scene, sim.slips
+    """λ, A, max height, slip count, ``rippled`` and Γ of one line, and their smooth surrogates (jit/vmap/grad)."""
+    scene = sim.scene
     sigma = scene.sigma_nm
+    L = scene.length_over_sigma
     length_nm = scene.length_um * 1e3
     x, h = sim.x_nm, sim.height_nm
-    steady = (x >= 0.2 * length_nm) & (x <= 0.8 * length_nm)
+    steady = in_steady_part(x, length_nm)
     top = jnp.max(jnp.where(steady, h, -jnp.inf))
     bottom = jnp.min(jnp.where(steady, h, jnp.inf))
 
-    rippled = slips.steady_count >= 2
-    spacing = (slips.steady_last - slips.steady_first) / jnp.maximum(slips.steady_count - 1, 1)
+    # the slips: landing points in order, the log's unused slots past `count`
+    landing, count = sim.slips.landing, sim.slips.count
+    logged = jnp.arange(landing.shape[0]) < count
+    in_steady = logged & in_steady_part(landing, L)
+    steady_count = jnp.sum(in_steady)
+    first = landing[jnp.argmax(in_steady)]
+    last = landing[landing.shape[0] - 1 - jnp.argmax(in_steady[::-1])]
+    rippled = steady_count >= 2
+    spacing = (last - first) / jnp.maximum(steady_count - 1, 1)
     wavelength = jnp.where(rippled, spacing * sigma, jnp.nan)
 
-    has_taper = slips.taper_sum > 0
+    # each slip's spacing from the one before (the first from the line's start), tapered
+    # by where it landed, so a slip entering or leaving the steady part changes λ continuously
+    w = jnp.where(logged, steady_taper(landing, L), 0.0)
+    previous = jnp.concatenate([jnp.zeros(1, landing.dtype), landing[:-1]])
+    taper_sum = jnp.sum(w)
+    has_taper = taper_sum > 0
     smooth_wavelength = jnp.where(
-        has_taper, slips.taper_spacing_sum / jnp.where(has_taper, slips.taper_sum, 1.0) * sigma, jnp.nan
+        has_taper, jnp.sum(w * (landing - previous)) / jnp.where(has_taper, taper_sum, 1.0) * sigma, jnp.nan
     )
-    w = steady_taper(x, length_nm)
-    mean = jnp.sum(w * h) / jnp.sum(w)
-    variance = jnp.sum(w * (h - mean) ** 2) / jnp.sum(w)
+    wx = steady_taper(x, length_nm)
+    mean = jnp.sum(wx * h) / jnp.sum(wx)
+    variance = jnp.sum(wx * (h - mean) ** 2) / jnp.sum(wx)
     # sqrt has an infinite slope at 0 (a flat line); keep the gradient finite there
     smooth_amplitude = jnp.sqrt(2.0 * jnp.maximum(variance, 1e-30))
+
+    force_max = None
+    if sim.lateral_force_nN is not None:
+        force_max = jnp.max(jnp.where(in_steady_part(sim.support_nm, length_nm), sim.lateral_force_nN, -jnp.inf))
     return Observables(
         wavelength_nm=wavelength,
         amplitude_nm=0.5 * (top - bottom),
         max_height_nm=top,
-        n_slips=slips.n_slips,
+        n_slips=count,
         rippled=rippled,
         Gamma=jnp.asarray(scene.Gamma),
         smooth_wavelength_nm=smooth_wavelength,
         smooth_amplitude_nm=smooth_amplitude,
+        lateral_force_max_nN=force_max,
     )

@@ -25,6 +25,8 @@ from __future__ import annotations
 
 from typing import NamedTuple
 
+from .solvers.smooth import SmoothTracker
+
 
 class AccuracyPreset(NamedTuple):
     support_step: float  # σ
@@ -34,8 +36,6 @@ class AccuracyPreset(NamedTuple):
 
     def tracker(self):
         """The preset's :class:`rippljax.SmoothTracker` (the caller sets float64 for ``x64``)."""
-        from .solvers.trackers import SmoothTracker
-
         return SmoothTracker(support_step=self.support_step, grid_step=self.grid_step,
                              newton_iterations=self.newton_iterations)
 

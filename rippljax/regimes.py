@@ -31,7 +31,7 @@ import numpy as np
 
 from .model.kernel import kernel
 from .model.scene import Scene
-from .solvers.trackers import SmoothTracker
+from .solvers.smooth import SmoothTracker
 from .sweeps import simulate_dimensionless
 
 #: Parameters with a critical value, and their units.

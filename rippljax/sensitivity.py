@@ -1,10 +1,18 @@
 """Sensitivity: elasticities d ln λ / d ln p and d ln A / d ln p of the smooth observables, batched.
 
-One forward-mode Jacobian (``jax.jacfwd``, five tangents) per line, ``vmap``-ed
-over the sweep points in chunks. The exact symmetries of the dimensionless
-form (DESIGN.md section 2) fix several of them: ε(λ, N) = 0, ε(A, N) = 1,
-ε(·, N0) + ε(·, k) = 0 and ε(·, N) + ε(·, N0) + ε(·, v) = 0 (for A the last
-is also 0: (N, N0, v) → c·(N, N0, v) changes nothing).
+By the dimensionless form (DESIGN.md section 2) λ = σ·f(Γ, L/σ) and
+A = (Nσ/v)·g(Γ, L/σ) with Γ = N0/(kσv), so each line needs only the two-column
+Jacobian of (ln f, ln g) with respect to (ln Γ, ln L/σ): one forward-mode
+``jax.jacfwd`` per distinct line, run by the batch driver (points sharing Γ
+and L/σ share it). The five elasticities follow exactly:
+
+    ε(λ, N) = 0,   ε(λ, N0) = f_Γ,  ε(λ, k) = ε(λ, v) = −f_Γ,  ε(λ, σ) = 1 − f_Γ − f_L,
+    ε(A, N) = 1,   ε(A, N0) = g_Γ,  ε(A, k) = −g_Γ,  ε(A, v) = −1 − g_Γ,  ε(A, σ) = 1 − g_Γ − g_L,
+
+with f_Γ = ∂ln f/∂ln Γ and f_L = ∂ln f/∂ln(L/σ) (likewise g), the line length L
+held fixed. So ε(·, N0) + ε(·, k) = 0 and ε(·, N) + ε(·, N0) + ε(·, v) = 0 hold
+by construction; they are the symmetries the solver itself obeys (tested
+against a direct Jacobian through the physical parameters).
 """
 
 from __future__ import annotations
@@ -15,11 +23,12 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from .batch import run_lines
 from .line_observables import observables
+from .model import groups
 from .model.scene import Scene
 from .simulation import simulate
-from .solvers.trackers import SmoothTracker, layout_for
-from .sweeps import SWEEPABLE, point_parameters
+from .sweeps import SWEEPABLE, dimensionless_keys, point_parameters
 
 
 class Elasticities(NamedTuple):
@@ -38,54 +47,48 @@ class Elasticities(NamedTuple):
     values: np.ndarray
 
 
-def _log_observables(log_p, base: Scene, solver, layout):
-    p = {name: jnp.exp(value) for name, value in zip(SWEEPABLE, log_p)}
-    obs = observables(simulate(base.replace(**p), solver, layout=layout))
-    return jnp.stack([jnp.log(obs.smooth_wavelength_nm), jnp.log(obs.smooth_amplitude_nm)])
+def log_observables_jacobian(scene: Scene, solver, layout):
+    """Per-line program: (ln λ/σ, ln A·v/(Nσ)) of the smooth observables and their Jacobian in (ln Γ, ln L/σ)."""
+    sigma, height = scene.sigma_nm, scene.height_scale_nm
+    n0_per_gamma = groups.n0_for_gamma(1.0, scene.k_N_m, sigma, scene.v_um_s)
+
+    def logs(x):
+        line = scene.replace(N0_J_s=jnp.exp(x[0]) * n0_per_gamma, length_um=jnp.exp(x[1]) * sigma * 1e-3)
+        sim = simulate(line, solver, layout=layout, throw=False)
+        obs = observables(sim)
+        y = jnp.stack([jnp.log(obs.smooth_wavelength_nm / sigma), jnp.log(obs.smooth_amplitude_nm / height)])
+        return y, (y, sim.complete)
+
+    x = jnp.log(jnp.stack([jnp.asarray(scene.Gamma), jnp.asarray(scene.length_over_sigma)]))
+    jacobian, (values, complete) = jax.jacfwd(logs, has_aux=True)(x)
+    return {"jacobian": jacobian, "values": values}, complete
 
 
-def elasticities(
-    scene: Scene,
-    axes,
-    *,
-    solver=None,
-    scale_N0_with_N: bool = False,
-    chunk_size: int = 16,
-) -> Elasticities:
+def elasticities(scene: Scene, axes, *, solver=None, scale_N0_with_N: bool = False, chunk_size: int = 16,
+                 progress=None) -> Elasticities:
     """Elasticities of the smooth λ and A with respect to N, N0, k, v, σ over a sweep grid.
 
-    All points share the scene's line length; σ-sweeps keep the array sizes of
-    the first point (the grid stretches with σ, as under ``jax.grad``).
+    Arguments as :func:`rippljax.sweep` (``axes``: one or two of N, N0, k, v, σ).
+    The line length L is held fixed when σ varies.
     """
-    solver = SmoothTracker() if solver is None else solver
     params = point_parameters(scene, axes, scale_N0_with_N=scale_N0_with_N)
     shape = params["sigma_nm"].shape
-    L_over_sigma = params["length_um"].ravel() * 1e3 / params["sigma_nm"].ravel()
-    layout = layout_for(float(L_over_sigma.max()), solver)
-    dtype = jnp.zeros(()).dtype
-    log_p = np.log(np.stack([params[name].ravel() for name in SWEEPABLE], axis=1))
-
-    def with_value(x):
-        y = _log_observables(x, scene, solver, layout)
-        return y, y
-
-    # one forward pass gives both the Jacobian and the value (has_aux)
-    batched = jax.jit(jax.vmap(jax.jacfwd(with_value, has_aux=True)))
-    values, jac = [], []
-    n = log_p.shape[0]
-    chunk = min(chunk_size, n)
-    for start in range(0, n, chunk):
-        part = log_p[start:start + chunk]
-        padded = np.concatenate([part, np.repeat(part[-1:], chunk - len(part), axis=0)])
-        J, v = jax.device_get(batched(jnp.asarray(padded, dtype)))
-        values.append(np.asarray(v, np.float64)[: len(part)])
-        jac.append(np.asarray(J, np.float64)[: len(part)])
-    values = np.exp(np.concatenate(values))
-    jac = np.concatenate(jac)
+    Gamma, L_over_sigma = dimensionless_keys(params)
+    out = run_lines(scene, Gamma, L_over_sigma, program=log_observables_jacobian, solver=solver,
+                    chunk_size=chunk_size, progress=progress, label="elasticities")
+    J = np.asarray(out["jacobian"], np.float64)  # (points, 2 observables, 2: ln Γ, ln L/σ)
+    fG, fL, gG, gL = J[:, 0, 0], J[:, 0, 1], J[:, 1, 0], J[:, 1, 1]
+    zero, one = np.zeros_like(fG), np.ones_like(fG)
+    wavelength = np.stack([zero, fG, -fG, -fG, 1.0 - fG - fL], axis=-1)
+    amplitude = np.stack([one, gG, -gG, -1.0 - gG, 1.0 - gG - gL], axis=-1)
+    y = np.exp(np.asarray(out["values"], np.float64))
+    sigma = params["sigma_nm"].ravel()
+    height = groups.height_scale_nm(params["N_nm_s"].ravel(), sigma, params["v_um_s"].ravel())
+    values = np.stack([y[:, 0] * sigma, y[:, 1] * height], axis=-1)
     return Elasticities(
         params=params,
         names=SWEEPABLE,
-        wavelength=jac[:, 0, :].reshape(shape + (len(SWEEPABLE),)),
-        amplitude=jac[:, 1, :].reshape(shape + (len(SWEEPABLE),)),
+        wavelength=wavelength.reshape(shape + (len(SWEEPABLE),)),
+        amplitude=amplitude.reshape(shape + (len(SWEEPABLE),)),
         values=values.reshape(shape + (2,)),
     )

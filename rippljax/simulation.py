@@ -1,4 +1,10 @@
-"""``simulate``: a scene in physical units in, a :class:`Simulation` in physical units out."""
+"""``simulate``: a scene in physical units in, a :class:`Simulation` in physical units out.
+
+The one way through the solvers: every entry point (the Python API, every
+command, every batch) calls :func:`simulate`, which checks the scene, sizes the
+line, runs the solver through :func:`rippljax.solvers.integrate.integrate` and
+converts the result to the paper's units.
+"""
 
 from __future__ import annotations
 
@@ -7,28 +13,38 @@ import math
 
 import equinox as eqx
 import jax
+import jax.numpy as jnp
 
-from .model.scene import Scene
-from .solvers.trackers import MIN_FOLD_SPACING, Carry, Layout, SmoothTracker, layout_for, solve_line
+from .model import groups
+from .model.scene import Scene, validate_scene
+from .solvers.base import AbstractTipSolver, Line
+from .solvers.integrate import integrate
+from .solvers.layout import MIN_FOLD_SPACING, Layout
+from .solvers.slips import SlipLog
+from .solvers.smooth import SmoothTracker
 
 
 class Simulation(eqx.Module):
     """One simulated line.
 
-    x_nm, height_nm: the final profile h(x) on the solver grid (the line runs
-    from 0 to length_um, with a margin of GRID_MARGIN = 10.5σ on each side). tip_nm, support_nm,
-    time_s, lateral_force_nN: per-step records, ``None`` unless the scene's
-    outputs ask for them. slips: slip statistics in dimensionless units, which
-    :func:`rippljax.observables` turns into λ and the slip count. complete:
-    whether the support reached the line's end (the smooth tracker ends each
-    slipping step at the slip, so its scan holds spare steps; a line that used
-    them all up would end short, and its observables would not be the line's).
+    Attributes:
+        scene: the scene simulated.
+        x_nm, height_nm: the final profile h(x) on the solver's grid (the line runs
+            from 0 to ``length_um``, with a margin of 10.5σ on each side).
+        slips: where each slip landed (σ from the line's start), in order; read by
+            :func:`rippljax.observables`.
+        tip_nm, support_nm, time_s, lateral_force_nN: per-step records, ``None``
+            unless the scene's outputs ask for them.
+        complete: whether the support reached the line's end and every slip was
+            logged (the scan and the slip log are sized for the densest slips a
+            line can have; a line beyond that ends short, and its observables would
+            not be the line's).
     """
 
     scene: Scene
     x_nm: jax.Array
     height_nm: jax.Array
-    slips: Carry
+    slips: SlipLog
     tip_nm: jax.Array | None = None
     support_nm: jax.Array | None = None
     time_s: jax.Array | None = None
@@ -41,6 +57,7 @@ MIN_LENGTH_OVER_SIGMA = 5.0
 
 
 def concrete_length_over_sigma(scene: Scene) -> float:
+    """L/σ as a number, checked; ValueError if it is traced (pass a layout then) or too short."""
     try:
         value = float(scene.length_over_sigma)
     except (jax.errors.ConcretizationTypeError, TypeError) as error:
@@ -56,54 +73,88 @@ def concrete_length_over_sigma(scene: Scene) -> float:
     return value
 
 
-def simulate(scene: Scene, solver=None, *, layout: Layout | None = None) -> Simulation:
-    """Simulate one line of ``scene`` with ``solver`` (default :class:`SmoothTracker`).
+def layout_for(length_over_sigma: float, solver: AbstractTipSolver | None = None) -> Layout:
+    """The static array sizes of a line of ``length_over_sigma`` with ``solver`` (default :class:`SmoothTracker`).
 
-    Differentiable in every numeric field of the scene. The array sizes come
-    from the line length in units of σ; under ``jax.grad`` with respect to σ or
-    the length they are fixed at the primal value, and the grid stretches.
+    Fix them when the line length or σ is traced (``jax.grad`` with respect to
+    σ, a ``vmap`` over lengths): pass the result as ``simulate(..., layout=...)``.
+    """
+    return (SmoothTracker() if solver is None else solver).layout(length_over_sigma)
+
+
+def ended_short_message(what: str) -> str:
+    """The error for a line that is not :attr:`Simulation.complete` (one text for every caller)."""
+    return (
+        f"{what} folded more than once per {MIN_FOLD_SPACING:g}σ of support, more often than the solver's scan has "
+        "room for, and ended short of its length; this scene is outside what the solver is sized for"
+    )
+
+
+def simulate(scene: Scene, solver: AbstractTipSolver | None = None, *, layout: Layout | None = None,
+             throw: bool = True) -> Simulation:
+    """Simulate one line of ``scene``.
+
+    Arguments:
+        scene: the line, in the paper's units (:func:`rippljax.make_scene`).
+        solver: the tip model and its resolution (default :class:`SmoothTracker`).
+        layout: the static array sizes (default: from the scene's L/σ); give it
+            when L/σ is traced.
+        throw: raise when the scene is not physical or the line ended short
+            (``ValueError`` for concrete values, an ``EquinoxRuntimeError`` under
+            ``jit``); with ``throw=False`` a short line only sets
+            :attr:`Simulation.complete` to False.
+
+    Returns:
+        A :class:`Simulation`. Differentiable in every numeric field of the scene
+        and the solver; under ``jax.grad`` with respect to σ or the length the
+        array sizes stay those of the primal value, and the grid stretches.
     """
     solver = SmoothTracker() if solver is None else solver
-    if hasattr(solver, "simulate"):  # a solver with its own driver (rj.DynamicTip: numeric leaves, not static)
-        return solver.simulate(scene, layout=layout)
+    validate_scene(scene)
+    solver.validate()
     if layout is None:
-        layout = layout_for(concrete_length_over_sigma(scene), solver)
-    return _simulate(scene, solver, layout)
+        layout = solver.layout(concrete_length_over_sigma(scene))
+    sim = _simulate(scene, solver, layout)
+    if throw:
+        try:
+            complete = bool(sim.complete)
+        except jax.errors.ConcretizationTypeError:
+            return eqx.error_if(sim, ~sim.complete, ended_short_message("the line"))
+        if not complete:
+            raise ValueError(f"length_um: {ended_short_message('the line')}")
+    return sim
 
 
-@functools.partial(jax.jit, static_argnames=("solver", "layout"))
-def _simulate(scene: Scene, solver, layout: Layout) -> Simulation:
-    raw = solve_line(scene, solver, layout)
-    return simulation_from_line(scene, raw, raw.carry)
-
-
-def simulation_from_line(scene: Scene, raw, slips: Carry) -> Simulation:
-    """A dimensionless line result (grid, W/Γ, per-step tip and support) in the scene's physical units."""
+@functools.partial(jax.jit, static_argnames=("layout",))
+def _simulate(scene: Scene, solver: AbstractTipSolver, layout: Layout) -> Simulation:
+    dtype = jnp.result_type(float)
+    line = Line(
+        Gamma=jnp.asarray(scene.Gamma, dtype),
+        alpha=jnp.asarray(scene.alpha, dtype),
+        length=jnp.asarray(scene.length_over_sigma, dtype),
+        scene=scene,
+        record=scene.outputs.per_step,
+    )
+    raw = integrate(solver, line, layout)
     sigma = scene.sigma_nm
     tip_nm = support_nm = time_s = force = None
-    if raw.tip is not None:
-        support_nm = raw.support * sigma
-        time_s = support_nm / (scene.v_um_s * 1e3)
+    if raw.records is not None:
+        tip, support = raw.records.tip, raw.records.support
+        support_nm = support * sigma
+        time_s = groups.time_s(support_nm, scene.v_um_s)
         if scene.outputs.trajectory:
-            tip_nm = raw.tip * sigma
+            tip_nm = tip * sigma
         if scene.outputs.lateral_force:
-            force = scene.force_scale_nN * (raw.support - raw.tip)
+            force = scene.force_scale_nN * (support - tip)
+    complete = (raw.support_end >= scene.length_over_sigma * (1.0 - 1e-5)) & ~raw.slips.overflowed
     return Simulation(
         scene=scene,
         x_nm=raw.xi * sigma,
         height_nm=scene.height_scale_nm * raw.W_hat,
-        slips=slips._replace(dW=None, d2W=None),
+        slips=raw.slips,
         tip_nm=tip_nm,
         support_nm=support_nm,
         time_s=time_s,
         lateral_force_nN=force,
-        complete=raw.support_end >= scene.length_over_sigma * (1.0 - 1e-5),
-    )
-
-
-def ended_short_message(what: str) -> str:
-    """The error for a line that is not ``Simulation.complete`` (one text for the CLI and rj.sweep)."""
-    return (
-        f"{what} folded more than once per {MIN_FOLD_SPACING:g}σ of support, more often than the solver's scan has "
-        "room for, and ended short of its length; this scene is outside what the solver is sized for"
+        complete=complete,
     )

@@ -16,6 +16,7 @@ import numpy as np
 
 from .batch import simulate_dimensionless
 from .line_observables import Observables
+from .model import groups
 from .model.scene import Scene
 
 #: Parameters a sweep may vary (Scene field names, units in the names).
@@ -76,10 +77,10 @@ def point_parameters(scene: Scene, axes: Mapping[str, Sequence[float]], *, scale
     return params
 
 
-def _dimensionless_keys(params):
-    Gamma = params["N0_J_s"] * 1e15 / (params["k_N_m"] * params["sigma_nm"] * params["v_um_s"])
-    L_over_sigma = params["length_um"] * 1e3 / params["sigma_nm"]
-    return Gamma, L_over_sigma
+def dimensionless_keys(params: dict):
+    """(Γ, L/σ) at every point of a parameter grid (as :func:`point_parameters` returns it)."""
+    Gamma = groups.gamma(params["N0_J_s"], params["k_N_m"], params["sigma_nm"], params["v_um_s"])
+    return Gamma, groups.length_over_sigma(params["length_um"], params["sigma_nm"])
 
 
 def sweep(
@@ -103,14 +104,14 @@ def sweep(
     """
     params = point_parameters(scene, axes, scale_N0_with_N=scale_N0_with_N)
     shape = params["sigma_nm"].shape
-    Gamma, L_over_sigma = _dimensionless_keys(params)
+    Gamma, L_over_sigma = dimensionless_keys(params)
     if np.any(L_over_sigma <= 0):
         raise ValueError("length_um: must be positive")
     result = simulate_dimensionless(
         scene, Gamma, L_over_sigma, solver=solver, chunk_size=chunk_size, devices=devices, progress=progress
     )
     sigma = params["sigma_nm"]
-    height_scale = params["N_nm_s"] * sigma / (params["v_um_s"] * 1e3)
+    height_scale = groups.height_scale_nm(params["N_nm_s"], sigma, params["v_um_s"])
     rippled = result["rippled"].reshape(shape)
     obs = Observables(
         wavelength_nm=np.where(rippled, result["wavelength_over_sigma"].reshape(shape) * sigma, np.nan),

@@ -28,7 +28,8 @@ from hypothesis import strategies as st
 
 import rippljax as rj
 from rippljax.model.kernel import KERNEL_REACH
-from rippljax.solvers.trackers import GRID_MARGIN, WINDOW_BEHIND
+from rippljax.solvers.layout import GRID_MARGIN
+from rippljax.solvers.tracking import WINDOW_BEHIND
 from rippljax.cli import main
 
 L_OVER_SIGMA = 60.0

@@ -15,17 +15,30 @@ def elasticities():
 
 
 def test_elasticities_obey_the_exact_symmetries(elasticities):
+    # rj.elasticities maps a Jacobian in (ln Γ, ln L/σ) to the five parameters by the symmetries
+    # of the dimensionless form; a Jacobian taken through the five physical parameters of the
+    # solver itself must agree (so the solver obeys them) and must show them.
     e = elasticities
     N, N0, k, v, sigma = range(5)
     assert e.names == ("N_nm_s", "N0_J_s", "k_N_m", "v_um_s", "sigma_nm")
     assert np.all(np.isfinite(e.wavelength)) and np.all(np.isfinite(e.amplitude))
+    scene = rj.make_scene(length_um=4.0, k_N_m=1.4)
+    layout = rj.layout_for(scene.length_over_sigma)
+
+    def logs(logp):
+        p = dict(zip(e.names, jax.numpy.exp(logp)))
+        obs = rj.observables(rj.simulate(scene.replace(**p), layout=layout))
+        return jax.numpy.stack([jax.numpy.log(obs.smooth_wavelength_nm), jax.numpy.log(obs.smooth_amplitude_nm)])
+
+    direct = np.asarray(jax.jacfwd(logs)(jax.numpy.log(jax.numpy.array([float(getattr(scene, n)) for n in e.names]))))
+    np.testing.assert_allclose(direct[0], e.wavelength[1], atol=1e-4 * (1 + np.abs(direct[0]).max()))
+    np.testing.assert_allclose(direct[1], e.amplitude[1], atol=1e-4 * (1 + np.abs(direct[1]).max()))
     # N sets the height scale only
-    np.testing.assert_allclose(e.wavelength[:, N], 0.0, atol=1e-4)
-    np.testing.assert_allclose(e.amplitude[:, N], 1.0, atol=1e-4)
-    for obs in (e.wavelength, e.amplitude):
+    assert abs(direct[0, N]) < 1e-4 and abs(direct[1, N] - 1.0) < 1e-4
+    for row in direct:
         # (N0, k) -> c (N0, k) and (N, N0, v) -> c (N, N0, v) change nothing
-        np.testing.assert_allclose(obs[:, N0] + obs[:, k], 0.0, atol=1e-4)
-        np.testing.assert_allclose(obs[:, N] + obs[:, N0] + obs[:, v], 0.0, atol=1e-4)
+        assert abs(row[N0] + row[k]) < 1e-4 * (1 + abs(row[N0]))
+        assert abs(row[N] + row[N0] + row[v]) < 1e-4 * (1 + abs(row[N0]))
 
 
 def test_elasticity_values_are_the_sweep_values(elasticities):

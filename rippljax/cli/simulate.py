@@ -48,12 +48,13 @@ ONSET_BAND = (0.6, 1.1)
 
 
 def _line_program(solver, layout):
-    """One line and its observables; for the trackers one jitted program (≈ 1 ms less per run)."""
+    """One line and its observables, as one jitted program (the completeness check comes after)."""
+
     def line(scene):
-        sim = rj.simulate(scene, solver, layout=layout)
+        sim = rj.simulate(scene, solver, layout=layout, throw=False)
         return sim, rj.observables(sim)
 
-    return line if hasattr(solver, "simulate") else jax.jit(line)
+    return jax.jit(line)
 
 
 def _onset_refinement(args, scene):

@@ -34,6 +34,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from ..model import groups
 from ..model.kernel import alpha_1d, alpha_3d
 
 #: Columns of a master-curve table, in this order (all dimensionless).
@@ -151,14 +152,14 @@ class MasterCurves(eqx.Module):
 
     def predict(self, *, N_nm_s, N0_J_s, k_N_m, v_um_s, sigma_nm) -> Prediction:
         """λ (nm), A (nm), h_max (nm), F_L,max (nN) and Γ of a scene, in the paper's units."""
-        Gamma = N0_J_s * 1e15 / (k_N_m * sigma_nm * v_um_s)
-        height = N_nm_s * sigma_nm / (v_um_s * 1e3)
+        Gamma = groups.gamma(N0_J_s, k_N_m, sigma_nm, v_um_s)
+        height = groups.height_scale_nm(N_nm_s, sigma_nm, v_um_s)
         return Prediction(
             Gamma=Gamma,
             wavelength_nm=sigma_nm * self.wavelength_over_sigma(Gamma),
             amplitude_nm=height * self.amplitude_v_over_N_sigma(Gamma),
             max_height_nm=height * self.max_height_v_over_N_sigma(Gamma),
-            lateral_force_max_nN=k_N_m * sigma_nm * self.lateral_force_max_over_k_sigma(Gamma),
+            lateral_force_max_nN=groups.force_scale_nN(k_N_m, sigma_nm) * self.lateral_force_max_over_k_sigma(Gamma),
             rippled=Gamma >= self.Gamma_c,
         )
 

@@ -12,8 +12,11 @@ import dataclasses
 import math
 
 import equinox as eqx
+import jax
 import jax.numpy as jnp
+import numpy as np
 
+from . import groups
 from .kernel import alpha_1d, alpha_3d
 
 PILEUP_LAWS = ("1d", "3d", "custom")
@@ -58,21 +61,21 @@ class Scene(eqx.Module):
     @property
     def Gamma(self):
         """Γ = N0 / (k σ v): the one group that sets the tip's motion."""
-        return self.N0_J_s * 1e15 / (self.k_N_m * self.sigma_nm * self.v_um_s)
+        return groups.gamma(self.N0_J_s, self.k_N_m, self.sigma_nm, self.v_um_s)
 
     @property
     def length_over_sigma(self):
-        return self.length_um * 1e3 / self.sigma_nm
+        return groups.length_over_sigma(self.length_um, self.sigma_nm)
 
     @property
     def height_scale_nm(self):
         """N σ / v in nm: h = (Nσ/v) · W/Γ with W the dimensionless potential."""
-        return self.N_nm_s * self.sigma_nm / (self.v_um_s * 1e3)
+        return groups.height_scale_nm(self.N_nm_s, self.sigma_nm, self.v_um_s)
 
     @property
     def force_scale_nN(self):
         """k σ in nN per unit of dimensionless spring extension."""
-        return self.k_N_m * self.sigma_nm
+        return groups.force_scale_nN(self.k_N_m, self.sigma_nm)
 
     def replace(self, **changes) -> "Scene":
         """A copy with some fields changed (``pileup`` recomputes α)."""
@@ -147,7 +150,8 @@ def figure_3(panel: str = "a", **overrides) -> Scene:
 def validate_scene(scene: Scene) -> None:
     """Raise ValueError naming the first parameter that is not physical.
 
-    Works on concrete values only (call it before tracing).
+    Checks the concrete values only: a value traced by ``jit``, ``vmap`` or
+    ``grad`` is skipped here (``rippljax.simulate`` checks those inside the program).
     """
     checks = [
         ("sigma_nm", True),
@@ -158,13 +162,23 @@ def validate_scene(scene: Scene) -> None:
         ("N0_J_s", False),
     ]
     for name, strictly_positive in checks:
-        value = float(jnp.asarray(getattr(scene, name)))
-        if not math.isfinite(value):
-            raise ValueError(f"{name}: must be a finite number, got {value}")
-        if strictly_positive and value <= 0:
-            raise ValueError(f"{name}: must be positive, got {value}")
-        if not strictly_positive and value < 0:
-            raise ValueError(f"{name}: must not be negative, got {value}")
-    alpha = float(jnp.asarray(scene.alpha))
-    if not math.isfinite(alpha) or alpha < 0:
-        raise ValueError(f"alpha: must be a finite number >= 0, got {alpha}")
+        values = _concrete(getattr(scene, name))
+        if values is None:
+            continue
+        bad = ~np.isfinite(values) | ((values <= 0) if strictly_positive else (values < 0))
+        if bad.any():
+            value = float(values[bad][0])
+            if not math.isfinite(value):
+                raise ValueError(f"{name}: must be a finite number, got {value}")
+            raise ValueError(f"{name}: must be {'positive' if strictly_positive else 'non-negative'}, got {value}")
+    alpha = _concrete(scene.alpha)
+    if alpha is not None and not np.all(np.isfinite(alpha) & (alpha >= 0)):
+        raise ValueError(f"alpha: must be a finite number >= 0, got {float(alpha[~(np.isfinite(alpha) & (alpha >= 0))][0])}")
+
+
+def _concrete(value):
+    """A parameter's values as a flat float64 array, or None when they are traced."""
+    try:
+        return np.asarray(value, dtype=np.float64).reshape(-1)
+    except (jax.errors.ConcretizationTypeError, jax.errors.TracerArrayConversionError, TypeError):
+        return None

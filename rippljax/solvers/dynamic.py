@@ -39,7 +39,9 @@ landing points feed the same slip statistics as the trackers, so
 The landing point sits ≈ slip_speed·ε/φ' short of the well's bottom; λ, a
 spacing, does not see that offset.
 
-Use it as the solver of :func:`rippljax.simulate`::
+It is a :class:`~rippljax.solvers.base.AbstractTipSolver` like the trackers: the
+same fields, window, deposit kernel, slip log and integrate loop. Use it as the
+solver of :func:`rippljax.simulate`::
 
     sim = rj.simulate(scene, rj.DynamicTip(gamma_N_s_m=1e-4))            # overdamped
     sim = rj.simulate(scene, rj.DynamicTip(gamma_N_s_m=1e-4, mass_kg=1e-9))
@@ -50,9 +52,7 @@ apply); whether there is a mass, the resolution and the ODE solver are static.
 
 from __future__ import annotations
 
-import functools
 import math
-from typing import NamedTuple
 
 import diffrax
 import equinox as eqx
@@ -60,11 +60,14 @@ import jax
 import jax.numpy as jnp
 from jax import lax
 
-from .hermite import hermite
 from ..model.kernel import KERNEL_REACH, kernel_d1_d2
 from ..model.scene import Scene
-from .trackers import GRID_MARGIN, Carry, Layout, layout_for
-from .slips import record_slip
+from . import field, slips
+from .base import AbstractTipSolver, Line, StepRecord
+from .field import Fields
+from .hermite import hermite
+from .layout import Layout, line_layout, whole_chunks
+from .slips import MIN_SLIP
 
 #: Window (σ) around the step's start position: behind it the kernel's reach plus
 #: room for a tip that swings back; ahead of it the reach plus room for a slip
@@ -73,15 +76,31 @@ WINDOW_BEHIND = KERNEL_REACH + 1.0
 WINDOW_AHEAD = KERNEL_REACH + 1.5
 #: Deposit window (σ) around each deposit point.
 DEPOSIT_REACH = KERNEL_REACH + 0.5
-#: Steps per checkpointed chunk (gradient memory ∝ line/chunk).
-CHUNK = 64
-#: Shortest excursion (σ) counted as a slip (the trackers' MIN_SLIP).
-MIN_SLIP = 1.0
 
 ODE_SOLVERS = ("kvaerno5", "tsit5")
 
 
-class DynamicTip(eqx.Module):
+class DynamicState(eqx.Module):
+    """The dynamic tip's state between support steps.
+
+    fields: Ŵ′, Ŵ″ over the grid; slips: the slip log; steps: support steps
+    taken; tip, speed: ξ and dξ/ds at the step's start; in_slip, slip_start,
+    reach: the excursion being watched (see the module docstring); dt:
+    diffrax's first trial step for the next support step.
+    """
+
+    fields: Fields
+    slips: slips.SlipLog
+    steps: jax.Array
+    tip: jax.Array
+    speed: jax.Array
+    in_slip: jax.Array
+    slip_start: jax.Array
+    reach: jax.Array
+    dt: jax.Array
+
+
+class DynamicTip(AbstractTipSolver):
     """A damped tip, optionally with mass, instead of the quasi-static one (see the module docstring).
 
     gamma_N_s_m: damping γ (N·s/m), > 0; ε = γv/(kσ). mass_kg: effective mass m
@@ -125,14 +144,31 @@ class DynamicTip(eqx.Module):
             return 0.0
         return self.mass_kg * (scene.v_um_s * 1e-6) ** 2 / (scene.k_N_m * (scene.sigma_nm * 1e-9) ** 2)
 
-    def simulate(self, scene: Scene, *, layout: Layout | None = None):
-        """One line with this tip: a :class:`rippljax.Simulation` that :func:`rippljax.observables` reads."""
-        from ..simulation import concrete_length_over_sigma
+    def layout(self, length_over_sigma: float) -> Layout:
+        L = float(length_over_sigma)
+        n_steps = whole_chunks(math.ceil(L / self.support_step))
+        return line_layout(L, self.grid_step, WINDOW_BEHIND, WINDOW_AHEAD, n_steps, n_steps)
 
-        self.validate()
-        if layout is None:
-            layout = layout_for(concrete_length_over_sigma(scene), self)
-        return _simulate_dynamic(scene, self, layout)
+    def init(self, line: Line, layout: Layout) -> DynamicState:
+        dtype = line.length.dtype
+        zero = jnp.zeros((), dtype)
+        return DynamicState(
+            fields=field.zeros(layout.n_nodes, dtype), slips=slips.empty(layout.n_slip_slots, dtype),
+            steps=jnp.zeros((), jnp.int32), tip=zero, speed=zero, in_slip=jnp.zeros((), bool), slip_start=zero,
+            reach=zero, dt=line.length / layout.n_steps / 4,
+        )
+
+    def support(self, line, layout, state):
+        return state.steps.astype(line.length.dtype) * (line.length / layout.n_steps)
+
+    def fields(self, state):
+        return state.fields
+
+    def slips(self, state):
+        return state.slips
+
+    def step(self, line: Line, layout: Layout, state: DynamicState):
+        return _step(self, line, layout, state)
 
     def validate(self) -> None:
         """ValueError naming the first bad parameter (concrete values only; traced ones pass)."""
@@ -168,181 +204,103 @@ class DynamicTip(eqx.Module):
             raise ValueError("ode_solver: 'kvaerno5' needs float64 (jax_enable_x64); use 'tsit5' in float32")
 
 
-class DynamicCarry(NamedTuple):
-    slips: Carry  # the trackers' slip statistics (dW, d2W carry the fields)
-    tip: jax.Array  # ξ at the step start
-    speed: jax.Array  # dξ/ds at the step start
-    in_slip: jax.Array
-    slip_start: jax.Array
-    reach: jax.Array  # the furthest the tip has been (an inertial tip rings back and forth)
-    dt: jax.Array  # diffrax's first trial step for the next support step
-    ode_steps: jax.Array  # accepted ODE steps so far
-    ode_rejected: jax.Array
-
-
-class DynamicLine(NamedTuple):
-    """Raw output in dimensionless units; per-step records only when the scene asks for them."""
-
-    xi: jax.Array
-    W_hat: jax.Array
-    carry: DynamicCarry
-    tip: jax.Array | None
-    support: jax.Array | None
-    speed: jax.Array | None
-    ode_steps: jax.Array | None
-    support_end: jax.Array  # σ; a fixed step always reaches L
-
-
 def _ode_solver(name):
     return diffrax.Kvaerno5() if name == "kvaerno5" else diffrax.Tsit5()
 
 
-def solve_dynamic_line(scene: Scene, tip_model: DynamicTip, layout: Layout, record: bool | None = None) -> DynamicLine:
-    """Run one line with the dynamic tip. ``layout`` is static; every number may be traced."""
-    dtype = jnp.result_type(float)
-    Gamma = jnp.asarray(scene.Gamma, dtype)
-    alpha = jnp.asarray(scene.alpha, dtype)
-    L = jnp.asarray(scene.length_over_sigma, dtype)
-    eps = jnp.asarray(tip_model.epsilon(scene), dtype)
+def _step(tip_model: DynamicTip, line: Line, layout: Layout, c: DynamicState):
+    """One support step: diffrax integrates the tip over it, its path deposits, slips are watched."""
+    sg = lax.stop_gradient
+    dtype = line.length.dtype
+    Gamma, alpha = line.Gamma, line.alpha
+    eps = jnp.asarray(tip_model.epsilon(line.scene), dtype)
     inertial = tip_model.mass_kg is not None
-    mu = jnp.asarray(tip_model.mu(scene), dtype)
-    n_steps = layout.n_steps
-    G = layout.n_nodes
-    if n_steps % CHUNK:
-        raise ValueError(f"layout: n_steps must be a multiple of {CHUNK}, got {n_steps}")
-    ds = L / n_steps
-    x0 = -jnp.asarray(GRID_MARGIN, dtype)
-    dx = (L + 2 * GRID_MARGIN) / (G - 1)
-    gs = tip_model.grid_step
-    n_behind = math.ceil(WINDOW_BEHIND / gs)
-    Wn = min(G, n_behind + math.ceil(WINDOW_AHEAD / gs) + 1)
-    d_behind = math.ceil(DEPOSIT_REACH / gs)
+    mu = jnp.asarray(tip_model.mu(line.scene), dtype)
+    G, Wn, n_behind = layout.n_nodes, layout.n_window, layout.n_behind
+    ds = line.length / layout.n_steps
+    x0 = field.grid_origin(dtype)
+    dx = field.grid_spacing(line.length, G)
+    d_behind = math.ceil(DEPOSIT_REACH / tip_model.grid_step)
     Dn = min(G, 2 * d_behind + 1)
-    idx = jnp.arange(Wn)
     didx = jnp.arange(Dn)
     K = tip_model.deposits_per_step
-    record = scene.outputs.per_step if record is None else record
     threshold = jnp.asarray(tip_model.slip_speed, dtype)
-
-    term = diffrax.ODETerm(_vector_field_inertial if inertial else _vector_field)
-    solver = _ode_solver(tip_model.ode_solver)
-    controller = diffrax.PIDController(rtol=tip_model.rtol, atol=tip_model.atol)
     # local time t = s - s0 in (0, Δs]: 2K samples; the odd ones (midpoints of K sub-intervals)
     # are the deposit points, all of them are read for slips; the last is the step's end
     t_save = jnp.arange(1, 2 * K + 1, dtype=dtype) / (2 * K) * ds
     dt_sample = ds / (2 * K)
 
     def window(position, behind, size):
-        a = jnp.clip(jnp.floor((position - x0) / dx) - behind, 0, G - size).astype(jnp.int32)
+        a = field.window_start(0, position - x0, dx, behind, G, size)
         return a, x0 + a.astype(dtype) * dx
 
-    def step(c: DynamicCarry, n):
-        sg = lax.stop_gradient
-        s0 = n.astype(dtype) * ds
-        tip0 = c.tip
-        a, xa = window(sg(tip0), n_behind, Wn)
-        Pw = Gamma * lax.dynamic_slice(c.slips.dW, (a,), (Wn,))
-        Qw = Gamma * lax.dynamic_slice(c.slips.d2W, (a,), (Wn,))
-        # coordinates relative to the step's start position (float32 keeps its digits)
-        args = dict(P=Pw, Q=Qw, origin=xa - tip0, span=(Wn - 1) * dx, dx=dx, gap=s0 - tip0,
-                    Gamma=Gamma, alpha=alpha, eps=eps, mu=mu)
-        y0 = (jnp.zeros((), dtype), c.speed) if inertial else jnp.zeros((), dtype)
-        sol = diffrax.diffeqsolve(
-            term, solver, 0.0, ds, sg(c.dt), y0, args,
-            saveat=diffrax.SaveAt(ts=t_save), stepsize_controller=controller,
-            max_steps=tip_model.max_ode_steps,
-        )
-        ys = sol.ys[0] if inertial else sol.ys
-        y1 = ys[-1]
-        tip1 = tip0 + y1
-        if inertial:
-            speeds = sol.ys[1]
-        else:
-            speeds = jax.vmap(lambda t, y: _vector_field(t, y, args))(t_save, ys)
-        accepted = sol.stats["num_accepted_steps"]
-        rejected = sol.stats["num_rejected_steps"]
-
-        # deposits along the path: Δs/K at each midpoint position
-        dW, d2W = c.slips.dW, c.slips.d2W
-        for j in range(K):
-            xj = tip0 + ys[2 * j]
-            b, xb = window(sg(xj), d_behind, Dn)
-            S1, S2 = kernel_d1_d2(xb + didx * dx - xj, alpha)
-            dW = lax.dynamic_update_slice(dW, lax.dynamic_slice(dW, (b,), (Dn,)) + (ds / K) * S1, (b,))
-            d2W = lax.dynamic_update_slice(d2W, lax.dynamic_slice(d2W, (b,), (Dn,)) + (ds / K) * S2, (b,))
-
-        # slips, sample by sample: an interval is fast if the tip's speed at its end, or its
-        # mean speed over it (a slip shorter than the sample spacing), exceeds the threshold;
-        # an excursion ends at the first slow sample, and counts if it carried the tip > MIN_SLIP
-        in_slip, slip_start, reach = c.in_slip, c.slip_start, c.reach
-        found = jnp.zeros((), bool)
-        landing = jnp.zeros((), dtype)
-        y_a, v_a = jnp.zeros((), dtype), c.speed
-        for j in range(2 * K):
-            y_b, v_b = ys[j], speeds[j]
-            fast = (v_b > threshold) | ((y_b - y_a) > threshold * dt_sample)
-            starts = ~in_slip & fast
-            # measured from the furthest point reached: a ringing tip that swings back and
-            # forth over old ground is not slipping (it would otherwise count each swing)
-            slip_start = jnp.where(starts, jnp.maximum(tip0 + y_a, reach), slip_start)
-            reach = jnp.maximum(reach, tip0 + y_b)
-            in_slip = in_slip | starts
-            ends = in_slip & (v_b <= threshold)
-            # where the speed falls through the threshold: near a landing the speed is linear
-            # in the distance to the well's bottom, so interpolate the position in the speed
-            frac = jnp.where(v_a > threshold, (v_a - threshold) / jnp.where(v_a > v_b, v_a - v_b, 1.0), 1.0)
-            land_j = tip0 + y_a + jnp.clip(frac, 0.0, 1.0) * (y_b - y_a)
-            counted = ends & (land_j - slip_start > MIN_SLIP) & ~found
-            landing = jnp.where(counted, land_j, landing)
-            found = found | counted
-            in_slip = in_slip & ~ends
-            y_a, v_a = y_b, v_b
-        speed1 = speeds[-1]
-        slip = found
-        slips = record_slip(c.slips._replace(dW=dW, d2W=d2W), slip, landing, L)
-        new = DynamicCarry(
-            slips=slips,
-            tip=tip1,
-            speed=speed1,
-            in_slip=in_slip,
-            slip_start=slip_start,
-            reach=reach,
-            dt=sg(jnp.minimum(ds / jnp.maximum(accepted, 1).astype(dtype) * 1.5, ds)),
-            ode_steps=c.ode_steps + accepted,
-            ode_rejected=c.ode_rejected + rejected,
-        )
-        out = (tip0, s0, c.speed, accepted) if record else None
-        return new, out
-
-    zero = jnp.zeros((), dtype)
-    values = dict(
-        dW=jnp.zeros(G, dtype), d2W=jnp.zeros(G, dtype),
-        n_slips=jnp.zeros((), jnp.int32), last_landing=zero, steady_first=zero, steady_last=zero,
-        steady_count=jnp.zeros((), jnp.int32), taper_sum=zero, taper_spacing_sum=zero,
+    s0 = c.steps.astype(dtype) * ds
+    tip0 = c.tip
+    a, xa = window(sg(tip0), n_behind, Wn)
+    Pw = Gamma * lax.dynamic_slice(c.fields.dW, (a,), (Wn,))
+    Qw = Gamma * lax.dynamic_slice(c.fields.d2W, (a,), (Wn,))
+    # coordinates relative to the step's start position (float32 keeps its digits)
+    args = dict(P=Pw, Q=Qw, origin=xa - tip0, span=(Wn - 1) * dx, dx=dx, gap=s0 - tip0,
+                Gamma=Gamma, alpha=alpha, eps=eps, mu=mu)
+    y0 = (jnp.zeros((), dtype), c.speed) if inertial else jnp.zeros((), dtype)
+    sol = diffrax.diffeqsolve(
+        diffrax.ODETerm(_vector_field_inertial if inertial else _vector_field), _ode_solver(tip_model.ode_solver),
+        0.0, ds, sg(c.dt), y0, args, saveat=diffrax.SaveAt(ts=t_save),
+        stepsize_controller=diffrax.PIDController(rtol=tip_model.rtol, atol=tip_model.atol),
+        max_steps=tip_model.max_ode_steps,
     )
-    # the trackers' Carry, built by name so a field they add does not break this solver
-    slips0 = Carry(**{f: values.get(f, zero) for f in Carry._fields})
-    init = DynamicCarry(
-        slips=slips0, tip=zero, speed=zero, in_slip=jnp.zeros((), bool), slip_start=zero, reach=zero,
-        dt=ds / 4, ode_steps=jnp.zeros((), jnp.int32), ode_rejected=jnp.zeros((), jnp.int32),
+    ys = sol.ys[0] if inertial else sol.ys
+    tip1 = tip0 + ys[-1]
+    speeds = sol.ys[1] if inertial else jax.vmap(lambda t, y: _vector_field(t, y, args))(t_save, ys)
+    accepted = sol.stats["num_accepted_steps"]
+
+    # deposits along the path: Δs/K at each midpoint position
+    dW, d2W = c.fields.dW, c.fields.d2W
+    for j in range(K):
+        xj = tip0 + ys[2 * j]
+        b, xb = window(sg(xj), d_behind, Dn)
+        S1, S2 = kernel_d1_d2(xb + didx * dx - xj, alpha)
+        dW = lax.dynamic_update_slice(dW, lax.dynamic_slice(dW, (b,), (Dn,)) + (ds / K) * S1, (b,))
+        d2W = lax.dynamic_update_slice(d2W, lax.dynamic_slice(d2W, (b,), (Dn,)) + (ds / K) * S2, (b,))
+
+    # slips, sample by sample: an interval is fast if the tip's speed at its end, or its
+    # mean speed over it (a slip shorter than the sample spacing), exceeds the threshold;
+    # an excursion ends at the first slow sample, and counts if it carried the tip > MIN_SLIP
+    in_slip, slip_start, reach = c.in_slip, c.slip_start, c.reach
+    found = jnp.zeros((), bool)
+    landing = jnp.zeros((), dtype)
+    y_a, v_a = jnp.zeros((), dtype), c.speed
+    for j in range(2 * K):
+        y_b, v_b = ys[j], speeds[j]
+        fast = (v_b > threshold) | ((y_b - y_a) > threshold * dt_sample)
+        starts = ~in_slip & fast
+        # measured from the furthest point reached: a ringing tip that swings back and
+        # forth over old ground is not slipping (it would otherwise count each swing)
+        slip_start = jnp.where(starts, jnp.maximum(tip0 + y_a, reach), slip_start)
+        reach = jnp.maximum(reach, tip0 + y_b)
+        in_slip = in_slip | starts
+        ends = in_slip & (v_b <= threshold)
+        # where the speed falls through the threshold: near a landing the speed is linear
+        # in the distance to the well's bottom, so interpolate the position in the speed
+        frac = jnp.where(v_a > threshold, (v_a - threshold) / jnp.where(v_a > v_b, v_a - v_b, 1.0), 1.0)
+        land_j = tip0 + y_a + jnp.clip(frac, 0.0, 1.0) * (y_b - y_a)
+        counted = ends & (land_j - slip_start > MIN_SLIP) & ~found
+        landing = jnp.where(counted, land_j, landing)
+        found = found | counted
+        in_slip = in_slip & ~ends
+        y_a, v_a = y_b, v_b
+    new = DynamicState(
+        fields=Fields(dW, d2W),
+        slips=slips.record(c.slips, found, landing),
+        steps=c.steps + 1,
+        tip=tip1,
+        speed=speeds[-1],
+        in_slip=in_slip,
+        slip_start=slip_start,
+        reach=reach,
+        dt=sg(jnp.minimum(ds / jnp.maximum(accepted, 1).astype(dtype) * 1.5, ds)),
     )
-
-    @jax.checkpoint
-    def chunk(carry, steps):
-        return lax.scan(step, carry, steps)
-
-    steps = jnp.arange(n_steps).reshape(-1, CHUNK)
-    final, per_step = lax.scan(chunk, init, steps)
-
-    xi = x0 + jnp.arange(G) * dx
-    dWf, d2Wf = final.slips.dW, final.slips.d2W
-    increments = 0.5 * dx * (dWf[:-1] + dWf[1:]) + dx * dx / 12.0 * (d2Wf[:-1] - d2Wf[1:])
-    W_hat = jnp.concatenate([jnp.zeros(1, dtype), jnp.cumsum(increments)])
-    tip = support = speed = ode_steps = None
-    if record:
-        tip, support, speed, ode_steps = (p.reshape(-1) for p in per_step)
-    return DynamicLine(xi=xi, W_hat=W_hat, carry=final, tip=tip, support=support, speed=speed, ode_steps=ode_steps,
-                       support_end=L)
+    return new, (StepRecord(tip=tip0, support=s0) if line.record else None)
 
 
 def _force(y, t, args):
@@ -364,11 +322,3 @@ def _vector_field_inertial(t, y, args):
     pos, vel = y
     acc = (args["gap"] + t - pos - _force(pos, t, args) - args["eps"] * vel) / args["mu"]
     return vel, acc
-
-
-@functools.partial(jax.jit, static_argnames=("layout",))
-def _simulate_dynamic(scene: Scene, tip_model: DynamicTip, layout: Layout):
-    from ..simulation import simulation_from_line
-
-    raw = solve_dynamic_line(scene, tip_model, layout)
-    return simulation_from_line(scene, raw, raw.carry.slips)

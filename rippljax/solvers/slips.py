@@ -1,29 +1,41 @@
-"""Slip statistics carried through a line: count, steady-part first/last landing, tapered spacings.
+"""The slip log: where each slip of a line landed, in order, for the observables to read.
 
-Shared by the trackers and the dynamic tip, so λ (mean slip spacing in the
-steady part) and its tapered smooth surrogate mean the same for all of them.
+A solver only says, step by step, whether the tip slipped and where it landed;
+what the slips mean (λ as the mean spacing in the steady part, its tapered
+surrogate, the count) is :mod:`rippljax.line_observables`' business. The log
+is a fixed-size buffer (shapes are static), sized by the layout for the densest
+slips a line can have; ``count`` keeps counting past it, so an overflow shows.
 """
 
 from __future__ import annotations
 
+import equinox as eqx
+import jax
 import jax.numpy as jnp
 
-from ..model.steady import steady_taper
+#: Shortest jump (σ) counted as a slip: a slip carries the tip over the pile-up ahead
+#: (λ_c ≈ 4.4σ); a "fold" whose landing is within this of the tip is a near-tangency
+#: resolved by rounding, not a slip. The same for every tip model.
+MIN_SLIP = 1.0
 
 
-def record_slip(stats, slip, landing, L):
-    """``stats`` (a Carry-like NamedTuple) after a step that slipped (``slip``) to ``landing`` (σ).
+class SlipLog(eqx.Module):
+    """landing: the landing point (σ) of each slip so far, then zeros; count: slips so far."""
 
-    L: line length in σ; the steady part is [0.2 L, 0.8 L].
-    """
-    steady = slip & (landing >= 0.2 * L) & (landing <= 0.8 * L)
-    w = jnp.where(slip, steady_taper(landing, L), 0.0)
-    return stats._replace(
-        n_slips=stats.n_slips + slip.astype(jnp.int32),
-        last_landing=jnp.where(slip, landing, stats.last_landing),
-        steady_first=jnp.where(steady & (stats.steady_count == 0), landing, stats.steady_first),
-        steady_last=jnp.where(steady, landing, stats.steady_last),
-        steady_count=stats.steady_count + steady.astype(jnp.int32),
-        taper_sum=stats.taper_sum + w,
-        taper_spacing_sum=stats.taper_spacing_sum + w * (landing - stats.last_landing),
-    )
+    landing: jax.Array
+    count: jax.Array
+
+    @property
+    def overflowed(self):
+        """Whether more slips happened than the log holds (then it lacks the last ones)."""
+        return self.count > self.landing.shape[0]
+
+
+def empty(n_slots: int, dtype) -> SlipLog:
+    return SlipLog(jnp.zeros(n_slots, dtype), jnp.zeros((), jnp.int32))
+
+
+def record(log: SlipLog, slip, landing) -> SlipLog:
+    """The log after a step that slipped (``slip``) to ``landing`` (σ); a no-op when it did not."""
+    slot = jnp.where(slip, log.count, log.landing.shape[0])  # out of range: dropped
+    return SlipLog(log.landing.at[slot].set(landing, mode="drop"), log.count + slip.astype(jnp.int32))

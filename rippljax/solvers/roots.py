@@ -1,0 +1,200 @@
+"""The roots a quasi-static tip step needs, each found without gradients and given its implicit tangent.
+
+φ(ξ) = ξ + W′(ξ) is the support position at which the tip sits at ξ (force
+balance, DESIGN.md section 4); the tip rides a rising branch of φ and slips
+when the branch ends at a fold (φ′ = 0). Every root here (the tip's
+equilibrium, the fold, the landing point) is located by a bracketed search on
+the C¹ Hermite interpolant of the window's fields, with ``stop_gradient``, and
+then passed through a ``custom_jvp`` that attaches the implicit-function
+derivative of the root, so AD never differentiates the search itself.
+"""
+
+from __future__ import annotations
+
+import jax
+import jax.numpy as jnp
+from jax import lax
+
+from .hermite import hermite
+
+
+def newton_bracketed(Pw, Qw, xa, dx, target, lo, hi, guess, iterations):
+    """Root of ξ + P(ξ) = target in [lo, hi] (f(lo) <= 0 <= f(hi)); Newton, bisection if it strays.
+
+    Runs without gradients: the caller attaches the implicit derivative.
+
+    A Newton step that leaves the bracket by rounding only (a few ulps) is
+    clipped to it, not replaced by a bisection. At a converged iterate that has
+    just become the bracket's end, f is rounding noise of either sign (a recorded
+    f and the bracket test were seen to disagree in sign), so the step can
+    overshoot by an ulp; bisecting there threw the root away, and the remaining
+    iterations left it up to 1e-3σ off. Which roots hit this depended on the
+    rounding of the compiled program, which vmap over the line length changes:
+    batched lines disagreed with unbatched ones in value (1e-5, float64) and in
+    gradient (1e-4).
+    """
+    x = jnp.clip(guess, lo, hi)
+    eps = jnp.finfo(x.dtype).eps
+    for _ in range(iterations):
+        p, dp, _ = hermite(Pw, Qw, xa, dx, x)
+        f = x + p - target
+        fp = 1.0 + dp
+        below = f < 0
+        lo = jnp.where(below, x, lo)
+        hi = jnp.where(below, hi, x)
+        step = x - f / jnp.where(fp > 0, fp, 1.0)
+        tol = 4 * eps * (1.0 + jnp.abs(x))
+        ok = (fp > 0) & (step >= lo - tol) & (step <= hi + tol)
+        x = jnp.where(ok, jnp.clip(step, lo, hi), 0.5 * (lo + hi))
+    return x
+
+
+@jax.custom_jvp
+def implicit_root(Pw, Qw, xa, dx, x_hat, target):
+    """x̂ (a root of ξ + P(ξ) = target found without gradients) with the implicit gradient.
+
+    The value is x̂ exactly; the tangent is -(∂P - ∂target)/φ', the
+    implicit-function derivative of the root. (A plain Newton step here would
+    also move the value, and by a lot where φ' is near zero.) A custom JVP, so
+    the forward pass computes nothing here.
+    """
+    return lax.stop_gradient(x_hat)
+
+
+@implicit_root.defjvp
+def _implicit_root_jvp(primals, tangents):
+    Pw, Qw, xa, dx, x_hat, target = primals
+    tPw, tQw, txa, tdx, _, ttarget = tangents
+    x_hat = lax.stop_gradient(x_hat)
+    (_, dp, _), (tp, _, _) = jax.jvp(lambda P, Q, a, d: hermite(P, Q, a, d, x_hat), (Pw, Qw, xa, dx), (tPw, tQw, txa, tdx))
+    # A root its bracket pinned at a fold (the end-of-step root of a step that slips,
+    # the tip at a missed fold) has φ' = 0 to rounding, in float32 often exactly 0.0.
+    # Its caller discards it (jnp.where), but backprop still divides the zero
+    # cotangent by φ': 0/0 = NaN in the gradient. There is no derivative there; give 0.
+    slope = lax.stop_gradient(1.0 + dp)
+    ok = slope != 0
+    return x_hat, jnp.where(ok, -(tp - ttarget) / jnp.where(ok, slope, 1.0), 0.0)
+
+
+def fold_ahead(Pw, Qw, xa, dx, tip, idx):
+    """The fold of the tip's rising branch: first φ' = 0 ahead of the tip (no gradient).
+
+    Returns whether there is one in the window, its position (the window's end
+    if none) and the node just past it.
+    """
+    n = Pw.shape[0]
+    i_tip = jnp.floor((tip - xa) / dx)
+    mask = (idx > i_tip) & (1.0 + Qw <= 0.0)
+    found = jnp.any(mask)
+    f = jnp.clip(jnp.argmax(mask), 1, n - 1)
+    q0 = 1.0 + Qw[f - 1]
+    q1 = 1.0 + Qw[f]
+    left = xa + (f - 1) * dx
+    x = left + dx * jnp.where(q0 > 0, q0 / (q0 - q1), 0.0)
+    x = polish_fold(Pw, Qw, xa, dx, x, jnp.maximum(left, tip), left + dx)
+    end = xa + (n - 1) * dx
+    return found, lax.stop_gradient(jnp.where(found, x, end))
+
+
+@jax.custom_jvp
+def implicit_fold(Pw, Qw, xa, dx, x_hat, found):
+    """x̂ (a zero of φ' found without gradients) with the implicit gradient -∂φ'/φ''.
+
+    φ at the fold is stationary in ξ only for the fields whose fold it is (the
+    step's end prediction); θ also reads φ there with the step's *start* fields,
+    where φ' = O(Δs) ≠ 0, so the fold's own motion with the parameters matters.
+    A custom JVP, so the forward pass computes nothing here.
+    """
+    return lax.stop_gradient(x_hat)
+
+
+@implicit_fold.defjvp
+def _implicit_fold_jvp(primals, tangents):
+    Pw, Qw, xa, dx, x_hat, found = primals
+    tPw, tQw, txa, tdx, _, _ = tangents
+    x_hat = lax.stop_gradient(x_hat)
+    (_, _, d2p), (_, tdp, _) = jax.jvp(lambda P, Q, a, d: hermite(P, Q, a, d, x_hat), (Pw, Qw, xa, dx), (tPw, tQw, txa, tdx))
+    curvature = lax.stop_gradient(d2p)
+    ok = found & (curvature < 0)
+    return x_hat, -jnp.where(ok, tdp / jnp.where(ok, curvature, -1.0), 0.0)
+
+
+def polish_fold(Pw, Qw, xa, dx, x, lo, hi, Pb=None, Qb=None, weight=None):
+    """One Newton step on φ' = 0 within [lo, hi] (φ* is stationary there, so one suffices).
+
+    With (Pb, Qb, weight) the fields are (1 − weight)·(Pw, Qw) + weight·(Pb, Qb),
+    interpolated at the point only: the interpolant is linear in the fields, so no
+    window-wide blend is formed.
+    """
+    x = jnp.clip(x, lo, hi)
+    _, dp, d2p = hermite(Pw, Qw, xa, dx, x)
+    if weight is not None:
+        _, dp_b, d2p_b = hermite(Pb, Qb, xa, dx, x)
+        dp, d2p = dp + weight * (dp_b - dp), d2p + weight * (d2p_b - d2p)
+    return jnp.clip(x - (1.0 + dp) / jnp.where(d2p < 0, d2p, -1.0), lo, hi)
+
+
+def landing_point(Pw, Qw, xa, dx, xn, target, after, idx, iterations):
+    """Where φ next rises through ``target`` beyond ``after``; ξ = target if past the window."""
+    phi = xn + Pw
+    phi_prev = jnp.concatenate([phi[:1], phi[:-1]])
+    # The first node past the fold is on the falling branch (φ' < 0), where φ is below
+    # s* by only φ''δ²/2; rounding can put it above, which read as a landing at the
+    # fold itself (a jump of zero, seen in float32). A rise through s* needs φ' > 0
+    # at the node unless the whole cell lies past the fold.
+    rising = (1.0 + Qw > 0.0) | (jnp.concatenate([xn[:1], xn[:-1]]) > after)
+    cross = (xn > after) & (phi >= target) & (phi_prev < target) & rising
+    found = jnp.any(cross)
+    j = jnp.clip(jnp.argmax(cross), 1, Pw.shape[0] - 1)
+    lo, hi = xn[j - 1], xn[j]
+    f0, f1 = phi[j - 1] - target, phi[j] - target
+    guess = lo + (hi - lo) * f0 / jnp.where(f0 - f1 != 0, f0 - f1, -1.0)
+    x_hat = newton_bracketed(
+        lax.stop_gradient(Pw), lax.stop_gradient(Qw), lax.stop_gradient(xa), lax.stop_gradient(dx),
+        lax.stop_gradient(target), lo, hi, guess, iterations,
+    )
+    x_hat = lax.stop_gradient(x_hat)
+    inside = implicit_root(Pw, Qw, xa, dx, x_hat, target)
+    return jnp.where(found, inside, target)
+
+
+def mean_offset(Pa, Qa, Pb, Qb, xa, dx, x_start, x_end, s_start, s_end):
+    """Mean tip position over the ride [s_start, s_end] minus x_start, by Simpson in ξ.
+
+    The fields go linearly from (Pa, Qa) at s_start to (Pb, Qb) at s_end, so the
+    tip at ξ is reached at the fraction t(ξ) = (φ_a − s_start)/(span + φ_a − φ_b)
+    of the ride, and ∫ξ dt = x_end − ∫t dξ: the offset is ∫(1 − t) dξ over
+    [x_start, x_end] (t = 0 and 1 at the ends, since φ_a(x_start) = s_start and
+    φ_b(x_end) = s_end). Reading the ride off the end fields alone (φ_a = φ_b)
+    was first-order wrong in the step: bumps at Δs 0.2σ were 0.77 % off, now 0.34 %.
+    """
+    span = s_end - s_start
+    width = x_end - x_start
+
+    def rest(x):
+        p_b = hermite(Pb, Qb, xa, dx, x)[0]
+        p_a = hermite(Pa, Qa, xa, dx, x)[0]
+        den = span + p_a - p_b
+        ok = den > 0
+        return jnp.where(ok, (s_end - x - p_b) / jnp.where(ok, den, 1.0), 0.0)
+
+    r = [rest(x) for x in (x_start, x_start + 0.5 * width, x_end)]
+    return jnp.where(span > 0, width / 6.0 * (r[0] + 4.0 * r[1] + r[2]), 0.0)
+
+
+def split_bits(value):
+    """value = hi + lo with hi of few mantissa bits (no gradient) and lo carrying the gradient.
+
+    An integer below 2^17 times hi is then exact, so n·Δs - a·dx can be formed
+    without the rounding of the two products (each ~200σ: float32 keeps them to
+    1.5e-5σ, i.e. 1e-3 of a support step). The mask is applied to the bits, so no
+    algebraic simplification can undo it.
+    """
+    v = lax.stop_gradient(value)
+    if v.dtype == jnp.float32:
+        bits = lax.bitcast_convert_type(v, jnp.uint32) & jnp.uint32(0xFFFE0000)  # 6 mantissa bits
+        hi = lax.bitcast_convert_type(bits, jnp.float32)
+    else:
+        bits = lax.bitcast_convert_type(v, jnp.uint64) & jnp.uint64(0xFFFFFFFFF0000000)  # 24 mantissa bits
+        hi = lax.bitcast_convert_type(bits, v.dtype)
+    return hi, value - hi

@@ -1,0 +1,193 @@
+"""What the two quasi-static trackers share: their state, the window a step works in, closing a step.
+
+A quasi-static tip sits in the local minimum of U = W(ξ) + ½(ξ − s)² it is in:
+it rides a rising branch of φ(ξ) = ξ + W′(ξ) through φ = s and slips when the
+branch ends at a fold. Each step of the support:
+
+1. writes the last step's window back into the fields (first, so that every
+   read of the fields in this step comes after their one write: written at the
+   end of the step instead, the write waited on reads that XLA had fused into
+   the root searches, and it copied both fields every step, 1.8× the time);
+2. opens a window around the tip's carried position and reads the fields there;
+3. (the tracker's own part) finds the tip, the fold, the deposit and the landing;
+4. adds its deposit to the window and records a slip.
+
+Positions inside a step are measured from the window's first node, and the
+tip is carried between steps relative to the last window's first node: absolute
+positions are ~200σ on a 10 µm line, where float32 resolves 1.5e-5σ, ~1e-3 of a
+fine support step, and φ(ξ) − s, ξ − s and the Hermite cell coordinate were
+differences of such numbers (a rough float32 forward map).
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+from jax import lax
+
+from ..model.kernel import KERNEL_REACH, kernel_d1_d2
+from . import field, slips
+from .base import Line, StepRecord
+from .field import Fields
+from .layout import Layout
+from .roots import split_bits
+
+#: Window around the tip: behind it the deposit reach, ahead of it the deposit
+#: reach plus room for the fold and the landing search (past it the surface is
+#: untouched, so a landing there is at ξ = s exactly).
+WINDOW_BEHIND = KERNEL_REACH + 0.5
+WINDOW_AHEAD = KERNEL_REACH + 1.5
+
+
+class TrackerState(eqx.Module):
+    """The state of a quasi-static tracker between two support steps.
+
+    fields: Ŵ′, Ŵ″ over the grid, without the last step's window; window: that
+    window's fields (written back at the start of the next step); window_start:
+    its first node; tip: where the next step looks for the tip (σ from that
+    node); full_steps, partial: the support s = full_steps·Δs + partial (two
+    terms, so full_steps·Δs stays exact in float32); slips: the slip log.
+    """
+
+    fields: Fields
+    window: Fields
+    window_start: jax.Array
+    tip: jax.Array
+    full_steps: jax.Array
+    partial: jax.Array
+    slips: slips.SlipLog
+
+
+class Frame(NamedTuple):
+    """One step's view of the line: the window's fields (scaled by Γ and raw), its grid, the support.
+
+    P, Q: Γ·Ŵ′, Γ·Ŵ″ on the window; P_hat, Q_hat: Ŵ′, Ŵ″ there; fields: the
+    whole grid (with the last window written back); start: the window's first
+    node; origin: its position (σ, absolute; for records and slips only); xn:
+    node positions from the window's first node; idx: node indices; dx: the
+    spacing; guess: the tip's position carried from the last step; s0: the
+    support at the step's start; support: the same from the line's start;
+    ds: the full support step; ds_n: this step's (cut at the line's end).
+    """
+
+    P: jax.Array
+    Q: jax.Array
+    P_hat: jax.Array
+    Q_hat: jax.Array
+    fields: Fields
+    start: jax.Array
+    origin: jax.Array
+    xn: jax.Array
+    idx: jax.Array
+    dx: jax.Array
+    guess: jax.Array
+    s0: jax.Array
+    support: jax.Array
+    ds: jax.Array
+    ds_n: jax.Array
+
+
+def init(line: Line, layout: Layout) -> TrackerState:
+    """A flat surface, the tip at ξ = 0."""
+    dtype = line.length.dtype
+    dx = field.grid_spacing(line.length, layout.n_nodes)
+    x0 = field.grid_origin(dtype)
+    start = field.window_start(0, -x0, dx, layout.n_behind, layout.n_nodes, layout.n_window)
+    return TrackerState(
+        fields=field.zeros(layout.n_nodes, dtype),
+        window=field.zeros(layout.n_window, dtype),  # the fields start at zero, so the first window is empty
+        window_start=start,
+        tip=-x0 - start * dx,
+        full_steps=jnp.zeros((), jnp.int32),
+        partial=jnp.zeros((), dtype),
+        slips=slips.empty(layout.n_slip_slots, dtype),
+    )
+
+
+def full_step(line: Line, layout: Layout):
+    return line.length / layout.n_support_steps
+
+
+def support(line: Line, layout: Layout, state: TrackerState):
+    return state.full_steps.astype(line.length.dtype) * full_step(line, layout) + state.partial
+
+
+def open_window(line: Line, layout: Layout, state: TrackerState) -> Frame:
+    """Write the last window back, open this step's around the tip, and measure the support from it."""
+    dtype = line.length.dtype
+    G, n_window = layout.n_nodes, layout.n_window
+    ds = full_step(line, layout)
+    dx = field.grid_spacing(line.length, G)
+    x0 = field.grid_origin(dtype)
+    fields = field.write(state.fields, state.window_start, state.window)
+    start = field.window_start(state.window_start, state.tip, dx, layout.n_behind, G, n_window)
+    shift = (state.window_start - start).astype(dtype) * dx
+    # n·Δs − a·dx without rounding the two products (each ~L; see the module docstring)
+    ds_hi, ds_lo = split_bits(ds)
+    dx_hi, dx_lo = split_bits(dx)
+    nf, af = state.full_steps.astype(dtype), start.astype(dtype)
+    s0 = (nf * ds_hi - af * dx_hi) + (nf * ds_lo - af * dx_lo) - x0 + state.partial
+    s_abs = support(line, layout, state)
+    window = field.read(fields, start, n_window)
+    # Divided by an exact traced 1, because XLA counts a division as expensive and so
+    # computes the window once: a plain product was fused into each of its ~50
+    # consumers, every one of which then read the whole field (1.6x the step time).
+    unit = lax.stop_gradient(line.length) / lax.stop_gradient(line.length)
+    return Frame(
+        P=(line.Gamma * window.dW) / unit,
+        Q=(line.Gamma * window.d2W) / unit,
+        P_hat=window.dW,
+        Q_hat=window.d2W,
+        fields=fields,
+        start=start,
+        origin=x0 + start * dx,
+        xn=jnp.arange(n_window) * dx,
+        idx=jnp.arange(n_window),
+        dx=dx,
+        guess=lax.stop_gradient(state.tip + shift),
+        s0=s0,
+        support=s_abs,
+        # the line ends at s = L: the last step is cut there, later ones advance nothing
+        ds=ds,
+        ds_n=jnp.clip(line.length - s_abs, 0.0, ds),
+    )
+
+
+def kernel_at(frame: Frame, alpha, centre):
+    """S′ and S″ of a deposit centred at ``centre`` (σ from the window's first node), on the window.
+
+    Three exponentials per deposit. (A one-exponential shift of one kernel per step,
+    g(u − δ) = g(u)·exp(uδ − δ²/2), overflowed float32: NaN gradients at σ = 5 nm and
+    NaN profiles for a tip lagging by tens of σ; it was measured no faster.)
+    """
+    return kernel_d1_d2((frame.xn - frame.guess) - (centre - frame.guess), alpha)
+
+
+def close_step(line: Line, state: TrackerState, frame: Frame, S1, S2, advance, full, next_tip, slip, landing,
+               tip) -> tuple[TrackerState, StepRecord | None]:
+    """Add the deposit ``advance``·(S1, S2) to the window, move the support, log a slip.
+
+    full: whether the step was a full support step (else ``advance`` goes to the
+    partial total); next_tip: where the next step looks for the tip (σ from this
+    window's first node); slip, landing: whether the tip slipped, and where to;
+    tip: the tip at the step's start, for the record.
+    """
+    window = Fields(frame.P_hat + advance * S1, frame.Q_hat + advance * S2)
+    new = TrackerState(
+        fields=frame.fields,
+        window=window,
+        window_start=frame.start,
+        tip=next_tip,
+        full_steps=state.full_steps + full.astype(state.full_steps.dtype),
+        partial=state.partial + jnp.where(full, 0.0, advance),
+        slips=slips.record(state.slips, slip, frame.origin + landing),
+    )
+    record = StepRecord(tip=frame.origin + tip, support=frame.support) if line.record else None
+    return new, record
+
+
+def final_fields(state: TrackerState) -> Fields:
+    return field.write(state.fields, state.window_start, state.window)
