@@ -73,10 +73,16 @@ def dimensionless_observables(scene: Scene, solver, layout):
 
 
 @functools.partial(jax.jit, static_argnames=("program", "layout"))
-def _run_chunk(base: Scene, Gamma, n0_per_gamma, program, solver, layout):
+def _run_chunk(base: Scene, keys, n0_per_gamma, tau_per_key, program, solver, layout):
     # module-level and jitted on (program, layout) and the solver's structure, so repeated
     # batches reuse the compile; the batch's sharding follows the input's (placed by the caller)
-    return jax.vmap(lambda G: program(base.replace(N0_J_s=G * n0_per_gamma), solver, layout))(Gamma)
+    def one(key):
+        changes = {"N0_J_s": key[0] * n0_per_gamma}
+        if tau_per_key is not None:
+            changes["indentation_tau_s"] = key[1] * tau_per_key
+        return program(base.replace(**changes), solver, layout)
+
+    return jax.vmap(one)(keys)
 
 
 class _ChunkRunner:
@@ -93,13 +99,17 @@ class _ChunkRunner:
         sigma, k, v = float(scene.sigma_nm), float(scene.k_N_m), float(scene.v_um_s)
         self.base = scene.replace(length_um=L_over_sigma * sigma * 1e-3, N_nm_s=1.0)
         self.n0_per_gamma = groups.n0_for_gamma(1.0, k, sigma, v)
+        # with a viscoplastic rate each lane gets its τ from its vτ/σ
+        self.tau_per_key = None if scene.indentation_tau_s is None else 1.0 / groups.tau_over_transit(1.0, v, sigma)
 
     def fn(self, x):
-        return _run_chunk(self.base, x, self.n0_per_gamma, self.program, self.solver, self.layout)
+        return _run_chunk(self.base, x, self.n0_per_gamma, self.tau_per_key, self.program, self.solver, self.layout)
 
-    def __call__(self, Gamma: np.ndarray) -> dict:
+    def __call__(self, keys: np.ndarray) -> dict:
+        """Run the lines of ``keys`` (rows: Γ, and vτ/σ with a viscoplastic rate)."""
+        Gamma = keys[:, 0]
         n = Gamma.size
-        padded = np.concatenate([Gamma, np.full(self.chunk - n, Gamma[-1])]) if n < self.chunk else Gamma
+        padded = np.concatenate([keys, np.repeat(keys[-1:], self.chunk - n, axis=0)]) if n < self.chunk else keys
         dtype = jnp.zeros(()).dtype  # float32, or float64 under jax_enable_x64
         if jax.process_count() == 1:
             x = jax.device_put(jnp.asarray(padded, dtype), self.sharding)
@@ -135,6 +145,7 @@ def run_lines(
     Gamma: np.ndarray,
     L_over_sigma: np.ndarray,
     *,
+    tau_over_transit: np.ndarray | None = None,
     program: Callable = dimensionless_observables,
     solver=None,
     chunk_size: int = 64,
@@ -148,6 +159,8 @@ def run_lines(
         scene: supplies α (its pile-up law), σ, k, v of the canonical lines and their outputs.
         Gamma, L_over_sigma: the lines wanted (any shape, flattened; equal to
             :data:`KEY_DIGITS` significant digits is the same line).
+        tau_over_transit: vτ/σ of each line when the scene has a viscoplastic
+            rate (required then; it is the third dimensionless key).
         program: ``program(scene, solver, layout) -> (pytree, complete)`` for one
             line (traced, ``vmap``-ed); default :func:`dimensionless_observables`.
         solver: the tip solver (default :class:`~rippljax.SmoothTracker`).
@@ -171,7 +184,15 @@ def run_lines(
         raise ValueError(f"Gamma: expected one value per line ({L_over_sigma.size} lengths), got {Gamma.size}")
     if not (np.all(np.isfinite(Gamma)) and np.all(Gamma >= 0)):
         raise ValueError("Gamma: every line needs a finite Γ >= 0 (N0 >= 0; k, σ, v > 0)")
-    keys = np.stack([_round(Gamma), _round(L_over_sigma)], axis=1)
+    columns = [_round(Gamma), _round(L_over_sigma)]
+    if scene.indentation_tau_s is not None:
+        if tau_over_transit is None:
+            tau_over_transit = np.full(Gamma.size, float(scene.tau_over_transit))
+        tau_over_transit = np.asarray(tau_over_transit, np.float64).ravel()
+        if tau_over_transit.size != Gamma.size or not np.all(np.isfinite(tau_over_transit) & (tau_over_transit > 0)):
+            raise ValueError("indentation_tau_s: every line needs a finite positive vτ/σ")
+        columns.append(_round(tau_over_transit))
+    keys = np.stack(columns, axis=1)
     unique, inverse = np.unique(keys, axis=0, return_inverse=True)
     inverse = inverse.ravel()
     mesh = _device_mesh(devices)
@@ -192,7 +213,7 @@ def run_lines(
         runner = _ChunkRunner(scene, solver, float(L), chunk, mesh, program)
         for start in range(0, len(rows), chunk):
             part = rows[start:start + chunk]
-            parts.append(runner(unique[part, 0]))
+            parts.append(runner(np.delete(unique[part], 1, axis=1)))
             rows_of.append(part)
             done += len(part)
             report(done)

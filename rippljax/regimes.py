@@ -32,7 +32,7 @@ import numpy as np
 from .model.kernel import kernel
 from .model.scene import Scene
 from .solvers.smooth import SmoothTracker
-from .sweeps import simulate_dimensionless
+from .batch import simulate_dimensionless
 
 #: Parameters with a critical value, and their units.
 CRITICAL_UNITS = {"N": "nm/s", "v": "um/s", "k": "N/m"}

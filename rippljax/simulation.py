@@ -18,6 +18,7 @@ import jax.numpy as jnp
 from .model import groups
 from .model.scene import Scene, validate_scene
 from .solvers.base import AbstractTipSolver, Line
+from .solvers.field import Fields, grid_origin, grid_spacing
 from .solvers.integrate import integrate
 from .solvers.layout import MIN_FOLD_SPACING, Layout
 from .solvers.slips import SlipLog
@@ -125,17 +126,37 @@ def simulate(scene: Scene, solver: AbstractTipSolver | None = None, *, layout: L
     return sim
 
 
+def line_of(scene: Scene, layout: Layout) -> Line:
+    """The scene in the solvers' dimensionless terms (DESIGN.md section 2), on the layout's grid."""
+    dtype = jnp.result_type(float)
+    length = jnp.asarray(scene.length_over_sigma, dtype)
+    tau = None if scene.indentation_tau_s is None else jnp.asarray(scene.tau_over_transit, dtype)
+    initial = None
+    if scene.initial_surface is not None:
+        initial = initial_fields(scene, length, layout.n_nodes)
+    return Line(Gamma=jnp.asarray(scene.Gamma, dtype), alpha=jnp.asarray(scene.alpha, dtype), length=length,
+                scene=scene, record=scene.outputs.per_step, tau=tau, initial=initial)
+
+
+def initial_fields(scene: Scene, length, n_nodes: int) -> Fields:
+    """Ŵ′ and Ŵ″ of the scene's initial surface on the solver's grid (Ŵ = h/(Nσ/v), DESIGN.md section 8).
+
+    The heights are interpolated linearly to the grid's nodes (held at their end
+    values beyond the given x), the two derivatives taken by central differences.
+    """
+    dtype = length.dtype
+    dx = grid_spacing(length, n_nodes)
+    xi = grid_origin(dtype) + jnp.arange(n_nodes) * dx
+    surface = scene.initial_surface
+    h = jnp.interp(xi * scene.sigma_nm, jnp.asarray(surface.x_nm, dtype), jnp.asarray(surface.height_nm, dtype))
+    W = h / scene.height_scale_nm
+    dW = jnp.gradient(W, dx)
+    return Fields(dW, jnp.gradient(dW, dx))
+
+
 @functools.partial(jax.jit, static_argnames=("layout",))
 def _simulate(scene: Scene, solver: AbstractTipSolver, layout: Layout) -> Simulation:
-    dtype = jnp.result_type(float)
-    line = Line(
-        Gamma=jnp.asarray(scene.Gamma, dtype),
-        alpha=jnp.asarray(scene.alpha, dtype),
-        length=jnp.asarray(scene.length_over_sigma, dtype),
-        scene=scene,
-        record=scene.outputs.per_step,
-    )
-    raw = integrate(solver, line, layout)
+    raw = integrate(solver, line_of(scene, layout), layout)
     sigma = scene.sigma_nm
     tip_nm = support_nm = time_s = force = None
     if raw.records is not None:

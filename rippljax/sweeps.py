@@ -14,13 +14,15 @@ from typing import Callable, Mapping, NamedTuple, Sequence
 
 import numpy as np
 
-from .batch import simulate_dimensionless
+from .batch import run_lines
 from .line_observables import Observables
 from .model import groups
 from .model.scene import Scene
 
-#: Parameters a sweep may vary (Scene field names, units in the names).
+#: The model's parameters (Scene field names, units in the names): a sweep may vary them.
 SWEEPABLE = ("N_nm_s", "N0_J_s", "k_N_m", "v_um_s", "sigma_nm")
+#: The viscoplastic time constant, sweepable too when the scene has one.
+TAU = "indentation_tau_s"
 
 
 class SweepResult(NamedTuple):
@@ -37,12 +39,12 @@ class SweepResult(NamedTuple):
     n_simulated: int
 
 
-def _grid(axes: Mapping[str, Sequence[float]]):
+def _grid(axes: Mapping[str, Sequence[float]], sweepable):
     if not 1 <= len(axes) <= 2:
         raise ValueError(f"axes: sweep one parameter or a 2-D grid of two, got {list(axes)}")
     for name in axes:
-        if name not in SWEEPABLE:
-            raise ValueError(f"axes: {name!r} cannot be swept; choose from {', '.join(SWEEPABLE)}")
+        if name not in sweepable:
+            raise ValueError(f"axes: {name!r} cannot be swept; choose from {', '.join(sweepable)}")
     values = []
     for name, v in axes.items():
         v = np.asarray(v, dtype=np.float64)
@@ -61,14 +63,15 @@ def point_parameters(scene: Scene, axes: Mapping[str, Sequence[float]], *, scale
     paper's figures 3(b) and 4(a) do (both follow the normal load), so that a
     sweep over N crosses the critical value N_c. Off, N changes the heights only.
     """
-    grid = _grid(axes)
+    names = SWEEPABLE + ((TAU,) if scene.indentation_tau_s is not None else ())
+    grid = _grid(axes, names)
     shape = next(iter(grid.values())).shape
-    params = {name: np.full(shape, float(getattr(scene, name))) for name in SWEEPABLE}
+    params = {name: np.full(shape, float(getattr(scene, name))) for name in names}
     params["length_um"] = np.full(shape, float(scene.length_um))
     params.update(grid)
     if scale_N0_with_N and "N_nm_s" in grid and "N0_J_s" not in grid:
         params["N0_J_s"] = grid["N_nm_s"] * (float(scene.N0_J_s) / float(scene.N_nm_s))
-    for name in ("k_N_m", "v_um_s", "sigma_nm"):
+    for name in ("k_N_m", "v_um_s", "sigma_nm") + ((TAU,) if TAU in params else ()):
         if np.any(params[name] <= 0):
             raise ValueError(f"{name}: must be positive at every sweep point")
     for name in ("N_nm_s", "N0_J_s"):
@@ -78,9 +81,15 @@ def point_parameters(scene: Scene, axes: Mapping[str, Sequence[float]], *, scale
 
 
 def dimensionless_keys(params: dict):
-    """(Γ, L/σ) at every point of a parameter grid (as :func:`point_parameters` returns it)."""
+    """(Γ, L/σ, vτ/σ) at every point of a parameter grid (as :func:`point_parameters` returns it).
+
+    vτ/σ is None without a viscoplastic rate (then Γ and L/σ are the whole key).
+    """
     Gamma = groups.gamma(params["N0_J_s"], params["k_N_m"], params["sigma_nm"], params["v_um_s"])
-    return Gamma, groups.length_over_sigma(params["length_um"], params["sigma_nm"])
+    tau = None
+    if TAU in params:
+        tau = groups.tau_over_transit(params[TAU], params["v_um_s"], params["sigma_nm"])
+    return Gamma, groups.length_over_sigma(params["length_um"], params["sigma_nm"]), tau
 
 
 def sweep(
@@ -93,7 +102,7 @@ def sweep(
     devices=None,
     progress: bool | Callable[[int], None] | None = None,
 ) -> SweepResult:
-    """Observables of ``scene`` over a grid of one or two of N, N0, k, v, σ.
+    """Observables of ``scene`` over a grid of one or two of N, N0, k, v, σ (and τ when the scene has one).
 
     axes: ``{"k_N_m": [...]}`` or two such entries (a 2-D grid, ``ij`` order).
     chunk_size: lines per compiled batch (bounds memory). devices: the devices
@@ -104,12 +113,11 @@ def sweep(
     """
     params = point_parameters(scene, axes, scale_N0_with_N=scale_N0_with_N)
     shape = params["sigma_nm"].shape
-    Gamma, L_over_sigma = dimensionless_keys(params)
+    Gamma, L_over_sigma, tau = dimensionless_keys(params)
     if np.any(L_over_sigma <= 0):
         raise ValueError("length_um: must be positive")
-    result = simulate_dimensionless(
-        scene, Gamma, L_over_sigma, solver=solver, chunk_size=chunk_size, devices=devices, progress=progress
-    )
+    result = run_lines(scene, Gamma, L_over_sigma, tau_over_transit=tau, solver=solver, chunk_size=chunk_size,
+                       devices=devices, progress=progress, label="sweep")
     sigma = params["sigma_nm"]
     height_scale = groups.height_scale_nm(params["N_nm_s"], sigma, params["v_um_s"])
     rippled = result["rippled"].reshape(shape)

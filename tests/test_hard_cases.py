@@ -360,4 +360,6 @@ def test_a_line_that_runs_out_of_spare_steps_says_so():
     sim = rj.simulate(scene, solver, layout=layout)
     assert bool(sim.complete) and int(rj.observables(sim).n_slips) >= 5
     no_spares = layout._replace(n_steps=layout.n_support_steps)
-    assert not bool(rj.simulate(scene, solver, layout=no_spares).complete)
+    assert not bool(rj.simulate(scene, solver, layout=no_spares, throw=False).complete)
+    with pytest.raises(ValueError, match="length_um: .*ended short"):
+        rj.simulate(scene, solver, layout=no_spares)

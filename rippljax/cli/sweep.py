@@ -103,7 +103,7 @@ def _sweep(args):
             inputs = {name: float(result.params[name][i]) for name in ("N_nm_s", "N0_J_s", "k_N_m", "v_um_s", "sigma_nm")}
             inputs |= {"length_um": args.length, "pileup": scene.pileup, "alpha": float(scene.alpha),
                        "solver": args.solver, "swept": field}
-            point = type(obs)(*(np.asarray(f)[i] for f in obs))
+            point = type(obs)(*(None if f is None else np.asarray(f)[i] for f in obs))
             records.append(observables_record(point, inputs))
         criterion = _criterion_value(scene, param, criterion_gamma, args.fixed_N0)
         panels.append({"param": param, "field": field, "unit": unit, "x": x, "observables": obs,

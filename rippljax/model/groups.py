@@ -38,3 +38,8 @@ def force_scale_nN(k_N_m, sigma_nm):
 def time_s(support_nm, v_um_s):
     """The time (s) at which the support has travelled ``support_nm``."""
     return support_nm / (v_um_s * 1e3)
+
+
+def tau_over_transit(tau_s, v_um_s, sigma_nm):
+    """vτ/σ: the viscoplastic time constant τ in units of the transit time σ/v (the group τ adds)."""
+    return tau_s * v_um_s * 1e3 / sigma_nm

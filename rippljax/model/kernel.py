@@ -45,15 +45,30 @@ def kernel(u, alpha):
     return -g0 + alpha * (gm + gp)
 
 
-def kernel_d1_d2(u, alpha):
-    """First and second derivatives S'(u), S''(u), sharing the three exponentials."""
+def kernel_d1_d2(u, alpha, spread=None):
+    """First and second derivatives S'(u), S''(u), sharing the three exponentials.
+
+    spread: a variance v (σ²) over which the deposit point is spread; the kernel is
+    then convolved with a Gaussian of that variance, i.e. each g becomes
+    g_v(u) = (1 + v)^(-1/2) exp(-u²/(2(1 + v))) (a kernel of Gaussians stays one).
+    """
     um, up = u - 2.0, u + 2.0
-    g0 = jnp.exp(-0.5 * u * u)
-    gm = jnp.exp(-0.5 * um * um)
-    gp = jnp.exp(-0.5 * up * up)
-    # g' = -u g, g'' = (u² - 1) g
-    d1 = u * g0 - alpha * (um * gm + up * gp)
-    d2 = -(u * u - 1.0) * g0 + alpha * ((um * um - 1.0) * gm + (up * up - 1.0) * gp)
+    if spread is None:
+        g0 = jnp.exp(-0.5 * u * u)
+        gm = jnp.exp(-0.5 * um * um)
+        gp = jnp.exp(-0.5 * up * up)
+        # g' = -u g, g'' = (u² - 1) g
+        d1 = u * g0 - alpha * (um * gm + up * gp)
+        d2 = -(u * u - 1.0) * g0 + alpha * ((um * um - 1.0) * gm + (up * up - 1.0) * gp)
+        return d1, d2
+    w = 1.0 / (1.0 + spread)
+    c = jnp.sqrt(w)
+    g0 = c * jnp.exp(-0.5 * w * u * u)
+    gm = c * jnp.exp(-0.5 * w * um * um)
+    gp = c * jnp.exp(-0.5 * w * up * up)
+    # g_v' = -w u g_v, g_v'' = w (w u² - 1) g_v
+    d1 = w * (u * g0 - alpha * (um * gm + up * gp))
+    d2 = -w * (w * u * u - 1.0) * g0 + alpha * w * ((w * um * um - 1.0) * gm + (w * up * up - 1.0) * gp)
     return d1, d2
 
 

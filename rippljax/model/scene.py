@@ -38,13 +38,38 @@ class Outputs:
         return self.trajectory or self.lateral_force
 
 
+class Surface(eqx.Module):
+    """A height profile h(x) the line starts from: x_nm increasing (nm from the line's start), height_nm (nm).
+
+    Any grid: the solver interpolates it to its own (linearly; held at its end
+    values outside the given x). Both arrays are leaves, so gradients flow to
+    the heights.
+    """
+
+    x_nm: jax.Array
+    height_nm: jax.Array
+
+
 class Scene(eqx.Module):
     """One scan line in the paper's units.
 
-    sigma_nm: tip half-width σ (nm); N_nm_s: indentation rate N (nm/s);
-    N0_J_s: growth rate of the interaction potential N0 (J/s); k_N_m: lateral
-    stiffness k (N/m); v_um_s: scan velocity v (µm/s); length_um: line length
-    (µm); alpha: pile-up factor of eq. (1), set by ``pileup``.
+    Attributes:
+        sigma_nm: tip half-width σ (nm).
+        N_nm_s: indentation rate N (nm/s).
+        N0_J_s: growth rate of the interaction potential N0 (J/s).
+        k_N_m: lateral stiffness k (N/m).
+        v_um_s: scan velocity v (µm/s).
+        length_um: line length (µm).
+        alpha: pile-up factor of eq. (1), set by ``pileup``.
+        indentation_tau_s: the viscoplastic time constant τ (s) of the
+            indentation rate (DESIGN.md section 8), or None for the paper's
+            constant rate. Present, it is a leaf like the others.
+        initial_surface: the :class:`Surface` the line starts from, or None for
+            a flat one.
+        pileup, outputs: static: the pile-up law's name and the per-step records kept.
+
+    What is None costs nothing: a scene without τ or an initial surface
+    compiles to the program of the paper's model.
     """
 
     sigma_nm: float
@@ -54,6 +79,8 @@ class Scene(eqx.Module):
     v_um_s: float
     length_um: float
     alpha: float
+    indentation_tau_s: float | None = None
+    initial_surface: Surface | None = None
     pileup: str = eqx.field(static=True, default="1d")
     outputs: Outputs = eqx.field(static=True, default=Outputs())
 
@@ -71,6 +98,13 @@ class Scene(eqx.Module):
     def height_scale_nm(self):
         """N σ / v in nm: h = (Nσ/v) · W/Γ with W the dimensionless potential."""
         return groups.height_scale_nm(self.N_nm_s, self.sigma_nm, self.v_um_s)
+
+    @property
+    def tau_over_transit(self):
+        """vτ/σ: τ in units of the time σ/v the support takes to cross one half-width (None without τ)."""
+        if self.indentation_tau_s is None:
+            return None
+        return groups.tau_over_transit(self.indentation_tau_s, self.v_um_s, self.sigma_nm)
 
     @property
     def force_scale_nN(self):
@@ -110,14 +144,22 @@ def make_scene(
     alpha=None,
     trajectory: bool = False,
     lateral_force: bool = False,
+    indentation_tau_s=None,
+    initial_surface=None,
 ) -> Scene:
     """Build a scene; defaults are the paper's figure 3(a).
 
     ``pileup`` is "1d" (α = 1/2, volume conserved), "3d" (α from eq. 4) or
-    "custom"; passing ``alpha`` alone selects "custom".
+    "custom"; passing ``alpha`` alone selects "custom". ``indentation_tau_s``:
+    τ (s) of the viscoplastic rate, None for the paper's model.
+    ``initial_surface``: a :class:`Surface`, or a pair (x_nm, height_nm), the
+    line starts from; None for a flat surface.
     """
     if alpha is not None and pileup == "1d":
         pileup = "custom"
+    if initial_surface is not None and not isinstance(initial_surface, Surface):
+        x_nm, height_nm = initial_surface
+        initial_surface = Surface(jnp.asarray(x_nm), jnp.asarray(height_nm))
     return Scene(
         sigma_nm=sigma_nm,
         N_nm_s=N_nm_s,
@@ -126,6 +168,8 @@ def make_scene(
         v_um_s=v_um_s,
         length_um=length_um,
         alpha=_alpha_for(pileup, alpha),
+        indentation_tau_s=indentation_tau_s,
+        initial_surface=initial_surface,
         pileup=pileup,
         outputs=Outputs(trajectory=trajectory, lateral_force=lateral_force),
     )
@@ -171,6 +215,7 @@ def validate_scene(scene: Scene) -> None:
             if not math.isfinite(value):
                 raise ValueError(f"{name}: must be a finite number, got {value}")
             raise ValueError(f"{name}: must be {'positive' if strictly_positive else 'non-negative'}, got {value}")
+    _validate_effects(scene)
     alpha = _concrete(scene.alpha)
     if alpha is not None and not np.all(np.isfinite(alpha) & (alpha >= 0)):
         raise ValueError(f"alpha: must be a finite number >= 0, got {float(alpha[~(np.isfinite(alpha) & (alpha >= 0))][0])}")
@@ -182,3 +227,26 @@ def _concrete(value):
         return np.asarray(value, dtype=np.float64).reshape(-1)
     except (jax.errors.ConcretizationTypeError, jax.errors.TracerArrayConversionError, TypeError):
         return None
+
+
+def _validate_effects(scene: Scene) -> None:
+    """The optional effects: τ positive; an initial surface finite, on increasing x, of matching shape."""
+    if scene.indentation_tau_s is not None:
+        tau = _concrete(scene.indentation_tau_s)
+        if tau is not None and not np.all(np.isfinite(tau) & (tau > 0)):
+            raise ValueError(f"indentation_tau_s: must be a positive number of seconds, got {float(tau[~(np.isfinite(tau) & (tau > 0))][0])}")
+    surface = scene.initial_surface
+    if surface is None:
+        return
+    x, h = _concrete(surface.x_nm), _concrete(surface.height_nm)
+    if x is None or h is None:
+        return
+    if np.shape(surface.x_nm)[-1:] != np.shape(surface.height_nm)[-1:] or x.size < 2:
+        raise ValueError(f"initial_surface: x_nm and height_nm need the same length (>= 2), got "
+                         f"{np.shape(surface.x_nm)} and {np.shape(surface.height_nm)}")
+    if not np.all(np.isfinite(x)) or not np.all(np.isfinite(h)):
+        bad = "x_nm" if not np.all(np.isfinite(x)) else "height_nm"
+        raise ValueError(f"initial_surface: {bad} must be finite (a NaN or inf at index "
+                         f"{int(np.argmax(~np.isfinite(x if bad == 'x_nm' else h)))})")
+    if np.any(np.diff(np.asarray(surface.x_nm, np.float64), axis=-1) <= 0):
+        raise ValueError("initial_surface: x_nm must increase strictly")

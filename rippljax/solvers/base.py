@@ -29,6 +29,9 @@ class Line(eqx.Module):
     solver's float dtype, possibly traced). scene: the physical scene, for tip
     models with parameters of their own to make dimensionless (the dynamic
     tip's damping). record: whether each step's tip and support are kept.
+    tau: vτ/σ of the viscoplastic rate, or None for the constant rate.
+    initial: Ŵ′, Ŵ″ of the surface the line starts from on the solver's grid,
+    or None for a flat one.
     """
 
     Gamma: jax.Array
@@ -36,6 +39,8 @@ class Line(eqx.Module):
     length: jax.Array
     scene: Scene
     record: bool = eqx.field(static=True)
+    tau: jax.Array | None = None
+    initial: Fields | None = None
 
 
 class StepRecord(NamedTuple):

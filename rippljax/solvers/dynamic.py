@@ -150,10 +150,14 @@ class DynamicTip(AbstractTipSolver):
         return line_layout(L, self.grid_step, WINDOW_BEHIND, WINDOW_AHEAD, n_steps, n_steps)
 
     def init(self, line: Line, layout: Layout) -> DynamicState:
+        if line.tau is not None:
+            raise ValueError("indentation_tau_s: the dynamic tip has no viscoplastic rate; use a tracker "
+                             "(SmoothTracker or QuasistaticTracker) for a scene with τ")
         dtype = line.length.dtype
         zero = jnp.zeros((), dtype)
+        fields = field.zeros(layout.n_nodes, dtype) if line.initial is None else line.initial
         return DynamicState(
-            fields=field.zeros(layout.n_nodes, dtype), slips=slips.empty(layout.n_slip_slots, dtype),
+            fields=fields, slips=slips.empty(layout.n_slip_slots, dtype),
             steps=jnp.zeros((), jnp.int32), tip=zero, speed=zero, in_slip=jnp.zeros((), bool), slip_start=zero,
             reach=zero, dt=line.length / layout.n_steps / 4,
         )

@@ -66,8 +66,10 @@ class QuasistaticTracker(AbstractTipSolver):
         tip = implicit_root(P, Q, origin, dx, tip_hat, s0)
         s1 = s0 + ds_n
         # the whole step deposits at the tip; has the branch vanished by its end?
+        rate = tracking.rate_factor(line, f, tip, ds_n)  # the viscoplastic factor (None: constant rate)
+        growth = line.Gamma if rate is None else line.Gamma * rate
         S1, S2 = tracking.kernel_at(f, line.alpha, tip)
-        P1, Q1 = P + line.Gamma * ds_n * S1, Q + line.Gamma * ds_n * S2
+        P1, Q1 = P + growth * ds_n * S1, Q + growth * ds_n * S2
         found, x_fold = fold_ahead(sg(P1), sg(Q1), origin, sg(dx), tip_hat, idx)
         x_fold = implicit_fold(P1, Q1, origin, dx, x_fold, found)
         fold = found & (x_fold + hermite(P1, Q1, origin, dx, x_fold)[0] < s1)
@@ -76,5 +78,6 @@ class QuasistaticTracker(AbstractTipSolver):
         stay_hat = newton_bracketed(sg(P1), sg(Q1), origin, sg(dx), sg(s1), tip_hat, x_fold, predicted, iters)
         landing = landing_point(P1, Q1, origin, dx, f.xn, s1, x_fold, idx, iters)
         next_tip = jnp.where(fold, sg(landing), stay_hat)
-        slip = fold & (landing - tip_hat > MIN_SLIP)
-        return tracking.close_step(line, state, f, S1, S2, ds_n, ds_n >= f.ds, next_tip, slip, landing, tip)
+        slip = fold & (landing - x_fold > MIN_SLIP)  # the jump from the fold, as the smooth tracker measures it
+        return tracking.close_step(line, state, f, S1, S2, ds_n, ds_n >= f.ds, next_tip, slip, landing, tip,
+                                   rate=rate, centre=tip)

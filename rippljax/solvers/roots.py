@@ -15,6 +15,7 @@ import jax
 import jax.numpy as jnp
 from jax import lax
 
+from ..model.kernel import kernel_d1_d2
 from .hermite import hermite
 
 
@@ -79,18 +80,34 @@ def _implicit_root_jvp(primals, tangents):
 def fold_ahead(Pw, Qw, xa, dx, tip, idx):
     """The fold of the tip's rising branch: first φ' = 0 ahead of the tip (no gradient).
 
-    Returns whether there is one in the window, its position (the window's end
-    if none) and the node just past it.
+    Returns whether there is one in the window and its position (the window's end
+    if none). φ' of the Hermite interpolant is a quadratic A t² + B t + C in each
+    cell (t in [0, 1]), so a fold is found where φ' turns negative at a node *or*
+    dips below zero inside a cell between two positive nodes: a fold is born as a
+    tangency, first inside one cell. (Read off the nodes alone, a young fold was
+    missed until it spanned a node, Δx = 0.2σ: the tip's Newton step then went
+    across it without a slip, leaving a root 0.9σ off equilibrium and a deposit
+    3σ behind the tip; near the 3D onset this set off spurious bursts of slips.)
     """
     n = Pw.shape[0]
-    i_tip = jnp.floor((tip - xa) / dx)
-    mask = (idx > i_tip) & (1.0 + Qw <= 0.0)
+    t_tip = (tip - xa) / dx
+    q0, q1 = 1.0 + Qw[:-1], 1.0 + Qw[1:]
+    D = (Pw[:-1] - Pw[1:]) / dx
+    A = 6.0 * D + 3.0 * (Qw[:-1] + Qw[1:])
+    B = -6.0 * D - 4.0 * Qw[:-1] - 2.0 * Qw[1:]
+    cell = idx[:-1].astype(Pw.dtype)
+    up = A > 0
+    t_min = -B / jnp.where(up, 2.0 * A, 1.0)
+    dip = up & (t_min > 0) & (t_min < 1) & (q0 - B * B / jnp.where(up, 4.0 * A, 1.0) <= 0.0)
+    mask = ((q1 <= 0.0) & (cell + 1.0 > jnp.floor(t_tip))) | (dip & (cell + t_min > t_tip))
     found = jnp.any(mask)
-    f = jnp.clip(jnp.argmax(mask), 1, n - 1)
-    q0 = 1.0 + Qw[f - 1]
-    q1 = 1.0 + Qw[f]
-    left = xa + (f - 1) * dx
-    x = left + dx * jnp.where(q0 > 0, q0 / (q0 - q1), 0.0)
+    c = jnp.argmax(mask)
+    a_c, b_c, q_c = A[c], B[c], q0[c]
+    # the first zero of φ' in the cell, 2C/(−B + √(B² − 4AC)) (the node case included)
+    den = -b_c + jnp.sqrt(jnp.maximum(b_c * b_c - 4.0 * a_c * q_c, 0.0))
+    t = jnp.where((q_c > 0) & (den > 0), 2.0 * q_c / jnp.where(den > 0, den, 1.0), 0.0)
+    left = xa + c * dx
+    x = left + dx * jnp.clip(t, 0.0, 1.0)
     x = polish_fold(Pw, Qw, xa, dx, x, jnp.maximum(left, tip), left + dx)
     end = xa + (n - 1) * dx
     return found, lax.stop_gradient(jnp.where(found, x, end))
@@ -158,28 +175,45 @@ def landing_point(Pw, Qw, xa, dx, xn, target, after, idx, iterations):
     return jnp.where(found, inside, target)
 
 
-def mean_offset(Pa, Qa, Pb, Qb, xa, dx, x_start, x_end, s_start, s_end):
-    """Mean tip position over the ride [s_start, s_end] minus x_start, by Simpson in ξ.
+def mean_offset(Pa, Qa, Pb, Qb, xa, dx, x_start, x_end, s_start, s_end, amount, x_dep, alpha):
+    """The ride [s_start, s_end] of a step that deposits ``amount`` at x_dep: its mean
+    position minus x_start, its variance and κ = d(mean)/d(x_dep), by Simpson in ξ.
 
-    The fields go linearly from (Pa, Qa) at s_start to (Pb, Qb) at s_end, so the
-    tip at ξ is reached at the fraction t(ξ) = (φ_a − s_start)/(span + φ_a − φ_b)
-    of the ride, and ∫ξ dt = x_end − ∫t dξ: the offset is ∫(1 − t) dξ over
-    [x_start, x_end] (t = 0 and 1 at the ends, since φ_a(x_start) = s_start and
-    φ_b(x_end) = s_end). Reading the ride off the end fields alone (φ_a = φ_b)
-    was first-order wrong in the step: bumps at Δs 0.2σ were 0.77 % off, now 0.34 %.
+    The tip at ξ is reached at the fraction t(ξ) = (φ_a − s_start)/(span − D(ξ)) of
+    the ride, D being what the step has deposited by then (φ_b − φ_a at the end), and
+    ∫ξ dt = x_end − ∫t dξ: the offset is ∫(1 − t) dξ over [x_start, x_end] (t = 0
+    and 1 at the ends, since φ_a(x_start) = s_start and φ_b(x_end) = s_end), the
+    second moment ∫2(ξ − x_start)(1 − t) dξ. Reading the ride off the end fields
+    alone (φ_a = φ_b) was first-order wrong in the step: bumps at Δs 0.2σ were
+    0.77 % off, then 0.34 %. Mid-ride, D is the deposit so far, centred on the ride so
+    far (halfway to x_dep), not the whole step's at x_dep: that was a first-order
+    error too, as was leaving the deposit point at the mean of the ride a deposit at
+    the tip leads to; together they left λ and A at Δs 0.2σ 0.06-0.34 % off, now 0.02 %.
     """
     span = s_end - s_start
     width = x_end - x_start
-
-    def rest(x):
-        p_b = hermite(Pb, Qb, xa, dx, x)[0]
-        p_a = hermite(Pa, Qa, xa, dx, x)[0]
-        den = span + p_a - p_b
-        ok = den > 0
-        return jnp.where(ok, (s_end - x - p_b) / jnp.where(ok, den, 1.0), 0.0)
-
-    r = [rest(x) for x in (x_start, x_start + 0.5 * width, x_end)]
-    return jnp.where(span > 0, width / 6.0 * (r[0] + 4.0 * r[1] + r[2]), 0.0)
+    x_mid = x_start + 0.5 * width
+    h_a = [hermite(Pa, Qa, xa, dx, x) for x in (x_start, x_mid, x_end)]
+    h_b = [hermite(Pb, Qb, xa, dx, x) for x in (x_start, x_end)]
+    p_a = [h[0] for h in h_a]
+    S1_mid, S2_mid = kernel_d1_d2(x_mid - 0.5 * (x_start + x_dep), alpha)
+    D = [h_b[0][0] - p_a[0], amount * S1_mid, h_b[1][0] - p_a[2]]
+    r, den = [], []
+    for x, pa, d in zip((x_start, x_mid, x_end), p_a, D):
+        dn = span - d
+        ok = dn > 0
+        r.append(jnp.where(ok, (s_end - x - pa - d) / jnp.where(ok, dn, 1.0), 0.0))
+        den.append(jnp.where(ok, dn, jnp.inf))
+    live = span > 0
+    mean = jnp.where(live, width / 6.0 * (r[0] + 4.0 * r[1] + r[2]), 0.0)
+    second = jnp.where(live, width / 6.0 * (4.0 * width * r[1] + 2.0 * width * r[2]), 0.0)
+    var = jnp.maximum(second - mean * mean, 0.0)
+    # κ: moving the deposit by δ moves the deposit so far by (its share of the ride)·δ,
+    # which changes t(ξ) by t·amount·S''·share/den·δ (t = 1, share 1 at the end)
+    # (at the end, amount·S'' is the fields' own difference in φ')
+    kappa = 2.0 * amount * (1.0 - r[1]) * S2_mid / den[1] + (h_b[1][1] - h_a[2][1]) / den[2]
+    kappa = jnp.where(live, width / 6.0 * kappa, 0.0)
+    return mean, var, kappa
 
 
 def split_bits(value):

@@ -12,6 +12,7 @@ from __future__ import annotations
 import equinox as eqx
 import jax
 import jax.numpy as jnp
+from jax import lax
 
 #: Shortest jump (σ) counted as a slip: a slip carries the tip over the pile-up ahead
 #: (λ_c ≈ 4.4σ); a "fold" whose landing is within this of the tip is a near-tangency
@@ -36,6 +37,12 @@ def empty(n_slots: int, dtype) -> SlipLog:
 
 
 def record(log: SlipLog, slip, landing) -> SlipLog:
-    """The log after a step that slipped (``slip``) to ``landing`` (σ); a no-op when it did not."""
-    slot = jnp.where(slip, log.count, log.landing.shape[0])  # out of range: dropped
-    return SlipLog(log.landing.at[slot].set(landing, mode="drop"), log.count + slip.astype(jnp.int32))
+    """The log after a step that slipped (``slip``) to ``landing`` (σ); a no-op when it did not.
+
+    One ``dynamic_update_slice`` of one element (a scatter was measurably slower
+    on XLA:CPU); a slip past the log's end rewrites the last slot with itself.
+    """
+    n = log.landing.shape[0]
+    slot = jnp.minimum(log.count, n - 1)
+    value = jnp.where(slip & (log.count < n), landing, lax.dynamic_index_in_dim(log.landing, slot, keepdims=False))
+    return SlipLog(lax.dynamic_update_slice(log.landing, value[None], (slot,)), log.count + slip.astype(jnp.int32))

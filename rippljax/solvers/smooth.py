@@ -7,10 +7,12 @@ step shares):
    and the tip's equilibrium φ(ξ) = s0 on that branch;
 2. shortens the step as the support nears the fold (a graded approach: at most
    half the remaining gap φ* − s0), so the error of the step that ends at a
-   slip does not depend on where in the step the slip falls;
-3. deposits at the tip's mean position over the step's ride, in two passes:
-   the ride is predicted with the deposit at the tip, then the fold test is
-   redone with the deposit at that mean position;
+   slip does not depend on where in the step the slip falls, and where the
+   branch is flat (a ride of at most about RIDE_MAX);
+3. deposits at the tip's mean position over the step's ride, spread over the
+   ride's variance, in two passes: the ride is predicted with the deposit at
+   the tip, the deposit point solved from it (one Newton step on x = M(x)),
+   then the fold test is redone with the deposit there;
 4. if the branch vanishes inside the step, locates the fold instant s* with
    the potential interpolated to s* (the event-consistent tracker of DESIGN.md
    section 4), and the landing point where φ next rises through s*; the step
@@ -53,8 +55,18 @@ GRADE_FLOOR = 0.125
 #: A fold's grading fades in with its curvature |φ''| (1/σ) up to this value, so a
 #: fold that appears as a tangency (φ'' = 0) does not shorten the step at once.
 GRADE_CURVATURE = 0.2
+#: Longest ride (σ) a step is meant to take: a step advances at most RIDE_MAX·φ'(ξ_tip)
+#: (but at least GRADE_FLOOR·Δs). A step deposits its whole share at one (spread)
+#: point; where the branch is flat but does not fold (the fast phase of the tip's
+#: oscillation just below the onset of slips) a 0.2σ step rode 0.5-1.2σ, the one-point
+#: deposit damped the oscillation and slips set in late. Ripples and bumps never ride
+#: that far, so it adds no step there.
+RIDE_MAX = 0.3
+#: The deposit point solves x = M(x) (M: the mean of the ride the deposit at x leads to)
+#: by one Newton step with the analytic slope κ = dM/dx, clipped to this bound.
+KAPPA_MAX = 0.5
 #: Steps per fold, at most, that the graded approach and the restart take (for sizing the scan).
-STEPS_PER_FOLD = 6
+STEPS_PER_FOLD = 7
 
 
 class SmoothTracker(AbstractTipSolver):
@@ -119,15 +131,20 @@ class SmoothTracker(AbstractTipSolver):
         graded = jnp.minimum(f.ds_n, jnp.maximum(GRADE_RATIO * gap, GRADE_FLOOR * f.ds))
         weight = jnp.clip(-sg(c_fold) / GRADE_CURVATURE, 0.0, 1.0)
         ds_n = jnp.where(found_now & ~missed, f.ds_n - weight * (f.ds_n - graded), f.ds_n)
+        # and at most a ride of about RIDE_MAX where the branch is flat
+        slope_tip = 1.0 + hermite(P, Q, origin, dx, tip)[1]
+        ds_n = jnp.minimum(ds_n, jnp.maximum(RIDE_MAX * slope_tip, GRADE_FLOOR * f.ds))
         s1 = s0 + ds_n
 
         # 3. the deposit point: the ride predicted with the deposit at the tip, then the
         #    fold test redone with the deposit at the tip's mean position over that ride
+        rate = tracking.rate_factor(line, f, tip, ds_n)  # the viscoplastic factor (None: constant rate)
+        growth = line.Gamma if rate is None else line.Gamma * rate
         S1, S2 = tracking.kernel_at(f, line.alpha, tip)
-        test = _FoldTest(P, Q, origin, dx, idx, line.Gamma, ds_n, s0, s1, tip_hat)
+        test = _FoldTest(P, Q, origin, dx, idx, growth, ds_n, s0, s1, tip_hat)
         fold, x_fold, theta = test(S1, S2, refine=False)
-        x_dep = _mean_deposit_point(test, S1, S2, fold, x_fold, theta, tip, iters)
-        S1, S2 = tracking.kernel_at(f, line.alpha, x_dep)
+        x_dep, spread = _mean_deposit_point(test, S1, S2, fold, x_fold, theta, tip, line.alpha, iters)
+        S1, S2 = tracking.kernel_at(f, line.alpha, x_dep, spread)
         fold, x_fold, theta = test(S1, S2, refine=True)
 
         # 4. the end of the step: on the branch, or the fold instant and the landing point
@@ -140,8 +157,12 @@ class SmoothTracker(AbstractTipSolver):
         restart = fold & (landing - tip_hat > MIN_RESTART_JUMP)
         advance = jnp.where(restart, theta, 1.0) * ds_n
         full = (ds_n >= f.ds) & ~restart
-        slip = fold & (landing - tip_hat > MIN_SLIP)
-        return tracking.close_step(line, state, f, S1, S2, advance, full, next_tip, slip, landing, tip)
+        # the jump is measured from the fold, not from the step's start (that added the
+        # slipping step's ride before its fold, ~√(2·GRADE_FLOOR·Δs/|φ''|), a count that
+        # depended on the step near the onset, where jumps grow through MIN_SLIP)
+        slip = fold & (landing - x_fold > MIN_SLIP)
+        return tracking.close_step(line, state, f, S1, S2, advance, full, next_tip, slip, landing, tip,
+                                   rate=rate, centre=x_dep)
 
 
 class _FoldTest(eqx.Module):
@@ -161,7 +182,7 @@ class _FoldTest(eqx.Module):
     origin: object
     dx: object
     idx: object
-    Gamma: object
+    Gamma: object  # Γ times the viscoplastic factor of the step, if any
     ds_n: object
     s0: object
     s1: object
@@ -213,16 +234,22 @@ class _FoldTest(eqx.Module):
         return P_star, Q_star, stay_hat
 
 
-def _mean_deposit_point(test: _FoldTest, S1, S2, fold, x_fold, theta, tip, iterations):
-    """The tip's mean position over its ride from s0 to the fold instant (or the step's end).
+def _mean_deposit_point(test: _FoldTest, S1, S2, fold, x_fold, theta, tip, alpha, iterations):
+    """The deposit point and spread: the tip's mean position over its ride to the fold instant (or the step's end).
 
     Near a fold ξ(s) ~ √(φ* − s) has an unbounded derivative, and a deposit at the
     step's start (a left-point rule) makes the forward map wiggle with each slip's
     phase in its step. The mean ∫(s_end − φ)dξ/Δs is stationary in both end
-    positions (φ = s there).
+    positions (φ = s there). The deposit changes the ride it is the mean of: the
+    point solves x = M(x), here by one Newton step from the first pass's point (the
+    tip) with the slope κ = dM/dx of the ride's model. It carries the ride's
+    variance too, over which the kernel is spread (the midpoint rule's Δξ²/24·S″ bias).
     """
     s_star = test.s0 + theta * test.ds_n
     P_star, Q_star, stay_hat = test.end_root(S1, S2, theta, x_fold, iterations)
     stay = implicit_root(P_star, Q_star, test.origin, test.dx, stay_hat, test.s1)
     x_end = jnp.where(fold, x_fold, stay)
-    return tip + mean_offset(test.P, test.Q, P_star, Q_star, test.origin, test.dx, tip, x_end, test.s0, s_star)
+    offset, spread, kappa = mean_offset(test.P, test.Q, P_star, Q_star, test.origin, test.dx, tip, x_end, test.s0,
+                                        s_star, theta * test.Gamma * test.ds_n, tip, alpha)
+    kappa = jnp.clip(kappa, -KAPPA_MAX, KAPPA_MAX)
+    return tip + offset / (1.0 - kappa), spread

@@ -32,6 +32,7 @@ from ..model.kernel import KERNEL_REACH, kernel_d1_d2
 from . import field, slips
 from .base import Line, StepRecord
 from .field import Fields
+from .hermite import hermite
 from .layout import Layout
 from .roots import split_bits
 
@@ -49,7 +50,10 @@ class TrackerState(eqx.Module):
     window's fields (written back at the start of the next step); window_start:
     its first node; tip: where the next step looks for the tip (σ from that
     node); full_steps, partial: the support s = full_steps·Δs + partial (two
-    terms, so full_steps·Δs stays exact in float32); slips: the slip log.
+    terms, so full_steps·Δs stays exact in float32); slips: the slip log;
+    exposure, exposure_window: with a viscoplastic rate (``line.tau``), the
+    exposure e and its slope e′ over the grid and on the last window (in a
+    :class:`Fields` pair), else None.
     """
 
     fields: Fields
@@ -59,6 +63,8 @@ class TrackerState(eqx.Module):
     full_steps: jax.Array
     partial: jax.Array
     slips: slips.SlipLog
+    exposure: Fields | None = None
+    exposure_window: Fields | None = None
 
 
 class Frame(NamedTuple):
@@ -70,7 +76,9 @@ class Frame(NamedTuple):
     node positions from the window's first node; idx: node indices; dx: the
     spacing; guess: the tip's position carried from the last step; s0: the
     support at the step's start; support: the same from the line's start;
-    ds: the full support step; ds_n: this step's (cut at the line's end).
+    ds: the full support step; ds_n: this step's (cut at the line's end);
+    exposure, exposure_window: the exposure over the grid (last window written
+    back) and on this window (None without a viscoplastic rate).
     """
 
     P: jax.Array
@@ -88,22 +96,35 @@ class Frame(NamedTuple):
     support: jax.Array
     ds: jax.Array
     ds_n: jax.Array
+    exposure: Fields | None = None
+    exposure_window: Fields | None = None
 
 
 def init(line: Line, layout: Layout) -> TrackerState:
-    """A flat surface, the tip at ξ = 0."""
+    """The line's initial surface (flat unless ``line.initial``), nothing exposed yet, the tip at ξ = 0."""
     dtype = line.length.dtype
     dx = field.grid_spacing(line.length, layout.n_nodes)
     x0 = field.grid_origin(dtype)
     start = field.window_start(0, -x0, dx, layout.n_behind, layout.n_nodes, layout.n_window)
+    if line.initial is None:
+        fields = field.zeros(layout.n_nodes, dtype)
+        window = field.zeros(layout.n_window, dtype)  # the fields start at zero, so the first window is empty
+    else:
+        fields = line.initial
+        window = field.read(fields, start, layout.n_window)
+    exposure = exposure_window = None
+    if line.tau is not None:
+        exposure, exposure_window = field.zeros(layout.n_nodes, dtype), field.zeros(layout.n_window, dtype)
     return TrackerState(
-        fields=field.zeros(layout.n_nodes, dtype),
-        window=field.zeros(layout.n_window, dtype),  # the fields start at zero, so the first window is empty
+        fields=fields,
+        window=window,
         window_start=start,
         tip=-x0 - start * dx,
         full_steps=jnp.zeros((), jnp.int32),
         partial=jnp.zeros((), dtype),
         slips=slips.empty(layout.n_slip_slots, dtype),
+        exposure=exposure,
+        exposure_window=exposure_window,
     )
 
 
@@ -136,6 +157,10 @@ def open_window(line: Line, layout: Layout, state: TrackerState) -> Frame:
     # computes the window once: a plain product was fused into each of its ~50
     # consumers, every one of which then read the whole field (1.6x the step time).
     unit = lax.stop_gradient(line.length) / lax.stop_gradient(line.length)
+    exposure = exposure_window = None
+    if state.exposure is not None:
+        exposure = field.write(state.exposure, state.window_start, state.exposure_window)
+        exposure_window = field.read(exposure, start, n_window)
     return Frame(
         P=(line.Gamma * window.dW) / unit,
         Q=(line.Gamma * window.d2W) / unit,
@@ -153,29 +178,62 @@ def open_window(line: Line, layout: Layout, state: TrackerState) -> Frame:
         # the line ends at s = L: the last step is cut there, later ones advance nothing
         ds=ds,
         ds_n=jnp.clip(line.length - s_abs, 0.0, ds),
+        exposure=exposure,
+        exposure_window=exposure_window,
     )
 
 
-def kernel_at(frame: Frame, alpha, centre):
+def kernel_at(frame: Frame, alpha, centre, spread=None):
     """S′ and S″ of a deposit centred at ``centre`` (σ from the window's first node), on the window.
+
+    spread: a variance (σ²) the deposit point is spread over (see ``kernel_d1_d2``).
 
     Three exponentials per deposit. (A one-exponential shift of one kernel per step,
     g(u − δ) = g(u)·exp(uδ − δ²/2), overflowed float32: NaN gradients at σ = 5 nm and
     NaN profiles for a tip lagging by tens of σ; it was measured no faster.)
     """
-    return kernel_d1_d2((frame.xn - frame.guess) - (centre - frame.guess), alpha)
+    return kernel_d1_d2((frame.xn - frame.guess) - (centre - frame.guess), alpha, spread)
+
+
+def rate_factor(line: Line, frame: Frame, tip, ds_n):
+    """The viscoplastic factor r̄ of this step's indentation rate (DESIGN.md section 8), or None without τ.
+
+    The rate is scaled by r = exp(−e(x0)/τ), e the exposure at the tip. Over the
+    step e(x0) grows at the rate ρ = ∂e/∂s + e′·dξ/ds ≈ 1 + e′(tip)/φ′(tip) (the
+    Gaussian exposure kernel is 1 at its centre; the tip rides its branch at
+    dξ/ds = 1/φ′), so the step's mean factor is exp(−e0/τ)·(1 − e^{−z})/z with
+    z = ρΔs/τ: exact for a tip at rest (e = s) and for steady sliding (ρ = 0).
+    """
+    if frame.exposure_window is None:
+        return None
+    tau = line.tau
+    E = frame.exposure_window
+    e0, de0, _ = hermite(E.dW, E.d2W, 0.0, frame.dx, tip)
+    slope = 1.0 + hermite(frame.P, frame.Q, 0.0, frame.dx, tip)[1]
+    rho = jnp.maximum(1.0 + de0 / jnp.maximum(slope, 0.1), 0.0)
+    z = rho * ds_n / tau
+    mean = jnp.where(z > 1e-4, -jnp.expm1(-z) / jnp.where(z > 1e-4, z, 1.0), 1.0 - 0.5 * z)
+    return jnp.exp(-e0 / tau) * mean
 
 
 def close_step(line: Line, state: TrackerState, frame: Frame, S1, S2, advance, full, next_tip, slip, landing,
-               tip) -> tuple[TrackerState, StepRecord | None]:
+               tip, *, rate=None, centre=None) -> tuple[TrackerState, StepRecord | None]:
     """Add the deposit ``advance``·(S1, S2) to the window, move the support, log a slip.
 
     full: whether the step was a full support step (else ``advance`` goes to the
     partial total); next_tip: where the next step looks for the tip (σ from this
     window's first node); slip, landing: whether the tip slipped, and where to;
-    tip: the tip at the step's start, for the record.
+    tip: the tip at the step's start, for the record; rate: the viscoplastic
+    factor of the deposit (None: 1), centre: where it was deposited, for the
+    exposure it adds.
     """
-    window = Fields(frame.P_hat + advance * S1, frame.Q_hat + advance * S2)
+    grow = advance if rate is None else advance * rate
+    window = Fields(frame.P_hat + grow * S1, frame.Q_hat + grow * S2)
+    exposure_window = None
+    if frame.exposure_window is not None:
+        u = frame.xn - centre
+        g = jnp.exp(-0.5 * u * u)
+        exposure_window = Fields(frame.exposure_window.dW + advance * g, frame.exposure_window.d2W - advance * u * g)
     new = TrackerState(
         fields=frame.fields,
         window=window,
@@ -184,6 +242,8 @@ def close_step(line: Line, state: TrackerState, frame: Frame, S1, S2, advance, f
         full_steps=state.full_steps + full.astype(state.full_steps.dtype),
         partial=state.partial + jnp.where(full, 0.0, advance),
         slips=slips.record(state.slips, slip, frame.origin + landing),
+        exposure=frame.exposure,
+        exposure_window=exposure_window,
     )
     record = StepRecord(tip=frame.origin + tip, support=frame.support) if line.record else None
     return new, record
