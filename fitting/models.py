@@ -110,3 +110,25 @@ def canonical_name(name: str, model) -> str:
 
 def log_bounds(bounds: dict) -> dict:
     return {n: (math.log(lo), math.log(hi)) for n, (lo, hi) in bounds.items()}
+
+
+def canonical_fixes(fix, canonical) -> dict:
+    """``--fix`` values {full name: float} from a dict or (name, value) pairs; ``canonical`` maps a name to its
+    full name (ValueError for an unknown one).
+
+    A parameter fixed twice, under the same or another spelling (``k=2`` and ``k_N_m=3``), is a ValueError
+    naming both, even when the values agree: one of them would be silently ignored.
+    """
+    items = fix.items() if isinstance(fix, dict) else (fix or ())
+    out, given = {}, {}
+    for name, value in items:
+        full = canonical(str(name))
+        try:
+            number = float(value)
+        except (TypeError, ValueError):
+            raise ValueError(f"--fix: {name}: expected a number, got {value!r}") from None
+        if full in out:
+            raise ValueError(f"--fix: {full} given twice: {given[full]} and {name}={value:g} "
+                             "(fix each parameter once)")
+        out[full], given[full] = number, f"{name}={number:g}"
+    return out

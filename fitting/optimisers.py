@@ -1,19 +1,30 @@
-"""Optimisers of a :class:`~fitting._problem.Problem`, all batched over starting points (``vmap``).
+"""Optimisers of the fitting layer.
+
+Batched over starting points (``vmap``), for a :class:`~fitting.problem.Problem`:
 
 - :func:`levenberg_marquardt` (default): Gauss-Newton with Marquardt's diagonal
-  damping, Jacobian by ``jax.jacfwd``; a Python loop over jitted, vmapped
-  steps so progress can be shown.
+  damping (:func:`marquardt_step`), Jacobian by ``jax.jacfwd``; a Python loop
+  over jitted, vmapped steps so progress can be shown.
 - :func:`optimistix_lm`: ``optimistix.LevenbergMarquardt`` (trust region, QR).
 - :func:`adam`: ``optax.adam`` on χ².
 - :func:`lbfgs`: ``optax.lbfgs`` (zoom line search) on χ².
 
 Each works in the unconstrained z of the bounded log space and returns an
 :class:`OptimiseResult` with the per-start z, χ² and iteration counts.
+
+For residuals too costly to trace (the simulator fitted to measured lines,
+``fitting.profile``): :func:`levenberg_marquardt_host`, the same damped step
+in a host loop on a Jacobian the caller supplies, e.g. :func:`central_difference`
+(every stencil point in one batched call).
+
+Whether a result converged is decided the same way for all of them, by the
+Gauss-Newton test of :mod:`fitting.uncertainty` (:func:`convergence`).
 """
 
 from __future__ import annotations
 
 import functools
+import math
 import sys
 from typing import NamedTuple
 
@@ -36,6 +47,13 @@ def _report(progress, text):
         sys.stderr.flush()
 
 
+def marquardt_step(H, g, mu, xp=jnp):
+    """The damped Gauss-Newton step −(H + μ·diag(D))⁻¹ g, D = diag(H) + 1e-12·(1 + max diag H); ``xp``: jnp or np."""
+    d = xp.diag(H)
+    D = d + 1e-12 * (1.0 + xp.max(d))
+    return xp.linalg.solve(H + mu * xp.diag(D), -g)
+
+
 def _lm_one(problem, z, mu, c, done, rtol):
     """One damped Gauss-Newton step of one start; rejected steps raise the damping."""
     residuals = problem.residuals_z
@@ -44,9 +62,7 @@ def _lm_one(problem, z, mu, c, done, rtol):
     J = jax.jacfwd(residuals)(z)
     g = J.T @ r
     H = J.T @ J
-    D = jnp.diag(H) + 1e-12 * (1.0 + jnp.max(jnp.diag(H)))
-    delta = jnp.linalg.solve(H + mu * jnp.diag(D), -g)
-    z_try = z + delta
+    z_try = z + marquardt_step(H, g, mu)
     c_try = chi2(z_try)
     accept = (c_try < c) & jnp.isfinite(c_try) & ~done
     small = (c - c_try) <= rtol * (1.0 + c)
@@ -190,3 +206,100 @@ def run_method(method, problem, z0, progress=False) -> OptimiseResult:
     if method == "lbfgs":
         return lbfgs(problem, z0, progress=progress)
     raise ValueError(f"--method: expected one of {METHODS}, got {method!r}")
+
+
+# --------------------------------------------------------------------------- convergence, one rule for all
+class Convergence(NamedTuple):
+    converged: np.ndarray  # (starts,) bool: the Gauss-Newton test of fitting.uncertainty passes
+    decrease: np.ndarray  # (starts,) χ² decrease a Gauss-Newton step from the result would give
+
+
+@jax.jit
+def _residuals_and_jacobian(problem, z):
+    return jax.vmap(lambda x: (problem.residuals_z(x), jax.jacfwd(problem.residuals_z)(x)))(z)
+
+
+def convergence(problem, z) -> Convergence:
+    """The Gauss-Newton convergence test (:func:`fitting.uncertainty.gauss_newton_decrease`) at every start."""
+    from .uncertainty import converged, gauss_newton_decrease, rtol_for
+
+    z = jnp.atleast_2d(jnp.asarray(z))
+    r, J = (np.asarray(x, float) for x in _residuals_and_jacobian(problem, z))
+    rtol = rtol_for(z.dtype)
+    dec = np.array([gauss_newton_decrease(J[i], r[i], rtol) for i in range(z.shape[0])])
+    return Convergence(np.array([converged(d) for d in dec]), dec)
+
+
+# --------------------------------------------------------------------------- host loop for costly residuals
+class HostResult(NamedTuple):
+    x: np.ndarray  # parameters at the result
+    r: np.ndarray  # whitened residuals there
+    J: np.ndarray  # whitened Jacobian there
+    aux: object  # the evaluation's auxiliary output there
+    chi2: float
+    iterations: int
+    converged: bool  # the Gauss-Newton test of fitting.uncertainty at the result
+    decrease: float  # χ² decrease a Gauss-Newton step from the result would give
+    stop: str  # why the loop ended
+
+
+def central_difference(batch, x, h):
+    """(f(x), aux(x), J) with J the central-difference Jacobian of f at ``x`` (step ``h``), one call of ``batch``.
+
+    ``batch(X)`` maps (n, P) parameter sets to (F (n, D), aux (n, ...)); the centre and all 2P stencil
+    points go in one call.
+    """
+    x = np.asarray(x, float)
+    P = x.size
+    E = np.eye(P)
+    F, aux = batch(np.concatenate([x[None, :], x + h * E, x - h * E]))
+    F = np.asarray(F, float)
+    J = (F[1:1 + P] - F[1 + P:]).T / (2 * h)
+    return F[0], aux[0], J
+
+
+def levenberg_marquardt_host(evaluate, x0, *, max_iter=15, mu=1e-3, max_step=0.5, tries=3, rtol=None,
+                             chi2_rtol=1e-5, chi2_atol=1e-2, step_atol=1e-5) -> HostResult:
+    """Levenberg-Marquardt in a host loop: ``evaluate(x) -> (r, J, aux)``, whitened residuals and Jacobian.
+
+    Same damped step as :func:`levenberg_marquardt` (:func:`marquardt_step`), each component clipped to
+    ±``max_step``; a rejected step raises μ tenfold (at most ``tries`` times per iteration), an accepted
+    one lowers it tenfold. Stops when χ² moves by less than max(``chi2_atol``, ``chi2_rtol``·χ²), the step is
+    below ``step_atol``, no step is accepted, or after ``max_iter`` iterations; then reports the
+    Gauss-Newton convergence test at the result (``rtol``: the Jacobian's accuracy, default
+    :data:`fitting.uncertainty.RTOL_FINITE_DIFFERENCE`).
+    """
+    from .uncertainty import RTOL_FINITE_DIFFERENCE, converged, gauss_newton_decrease
+
+    rtol = RTOL_FINITE_DIFFERENCE if rtol is None else rtol
+
+    def chi2_of(r):
+        return float(np.sum(r**2)) if np.all(np.isfinite(r)) else math.inf
+
+    x = np.asarray(x0, float)
+    r, J, aux = evaluate(x)
+    chi = chi2_of(r)
+    it, stop = 0, "no free parameters" if x.size == 0 else f"{max_iter} iterations"
+    for it in range(1, max_iter + 1) if x.size else ():
+        A, g = J.T @ J, J.T @ r
+        accepted = False
+        for _ in range(tries):
+            step = np.clip(np.asarray(marquardt_step(A, g, mu, xp=np), float), -max_step, max_step)
+            r_t, J_t, aux_t = evaluate(x + step)
+            chi_t = chi2_of(r_t)
+            if chi_t <= chi:
+                accepted = True
+                break
+            mu *= 10.0
+        if not accepted:
+            stop = "no step lowered chi2"
+            break
+        x, r, J, aux = x + step, r_t, J_t, aux_t
+        small = chi - chi_t <= max(chi2_atol, chi2_rtol * chi) or np.max(np.abs(step)) < step_atol
+        chi = chi_t
+        mu = max(mu / 10.0, 1e-7)
+        if small:
+            stop = "chi2 or step below tolerance"
+            break
+    dec = gauss_newton_decrease(J, r, rtol) if x.size else 0.0
+    return HostResult(x, r, J, aux, chi, it, converged(dec), dec, stop)

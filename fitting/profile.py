@@ -1,0 +1,493 @@
+"""Fit the simulator itself to phase-free statistics of measured lines (``rippljax fit-profile``).
+
+The statistics come in as a :class:`ProfileData` (plain arrays; ``rippljax.afm``
+computes them from a measured image, :func:`rippljax.afm.fit_profile`), so
+this module knows nothing of files or images. Why this design
+(docs/sections/afm.md argues it at length):
+
+- **Phase-free statistics of the line average.** Measured lines are not in
+  phase with a simulated one (nor with each other), so the loss compares
+  statistics that do not depend on where a ripple sits: the wavelength λ and
+  the *height distribution* (CDF) of the levelled line over whole periods of
+  its steady part, at fixed heights (the pooled quantiles at
+  :data:`QUANTILES`). Their mean over the rippled lines is the "line average",
+  their scatter over lines the measurement error.
+- **Model statistics through the simulator.** :func:`rippljax.simulate` with
+  one fixed :class:`rippljax.Layout` for the measured line length; the model's
+  λ is the simulator's smooth (tapered) slip spacing, its heights are levelled
+  over the same steady part with the same polynomial degree as the measured
+  lines, and the measured pixel noise is convolved exactly into the model's
+  distribution (:func:`noisy_cdf`), so the loss is smooth in the parameters.
+- **Start from the measurement.** λ and A inverted through the master curves;
+  all starts are simulated at once (``vmap``) and the lowest χ² wins.
+- **Refine** with this package's Levenberg-Marquardt
+  (:func:`fitting.optimisers.levenberg_marquardt_host`, the damped step of
+  ``rippljax fit``) in ln p of the free parameters, on a central
+  finite-difference Jacobian (:func:`fitting.optimisers.central_difference`,
+  every stencil point in one ``vmap``); each fit reports how far the Jacobian
+  moves when the step is halved (``jacobian_check``) and whether it converged
+  (the Gauss-Newton test of :mod:`fitting.uncertainty`).
+- **Errors and identifiability** by :mod:`fitting.uncertainty`, the rule of
+  ``rippljax fit`` (null directions below :data:`~fitting.uncertainty.RTOL_FINITE_DIFFERENCE`
+  of the largest singular value for this FD Jacobian): the fit is a smooth
+  function of the mean statistics d̄, so Cov(ln p) = G Σ_d Gᵀ / n
+  (:func:`~fitting.uncertainty.sandwich_covariance`) with Σ_d the covariance of
+  the per-line statistics; one line has no scatter: then (JᵀWJ)⁻¹·χ²/dof.
+  Γ = N0/(kσv) is all the dynamics see, so N0 and k enter only as N0/k: with
+  neither fixed, k is held at ``K_REFERENCE`` internally and N0, k are reported
+  ``identifiable: false`` with null values, not an arbitrary split.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+
+from .models import canonical_fixes
+from .optimisers import central_difference, levenberg_marquardt_host
+from .uncertainty import (CONVERGED_CHI2_DECREASE, RTOL_FINITE_DIFFERENCE, Analysis, analyse_jacobian,
+                          derived_from_gradient, sandwich_covariance)
+
+#: probabilities whose pooled measured quantiles are the heights at which the distributions are compared
+QUANTILES = tuple(np.round(np.linspace(0.02, 0.98, 25), 4))
+#: names --fix accepts (short forms as in ``rippljax fit``)
+PARAMETERS = ("N_nm_s", "N0_J_s", "k_N_m", "sigma_nm")
+ALIASES = {"N": "N_nm_s", "N0": "N0_J_s", "k": "k_N_m", "sigma": "sigma_nm"}
+UNITS = {"N_nm_s": "nm/s", "N0_J_s": "J/s", "k_N_m": "N/m", "sigma_nm": "nm"}
+#: k used internally when neither N0 nor k is fixed (only N0/k is determined then)
+K_REFERENCE = 1.0
+#: central finite-difference step in ln p
+FD_STEP = 2e-3
+#: relative noise floor of the model's height distribution (see :func:`noisy_cdf`)
+NOISE_FLOOR = 2e-3
+#: model heights resampled on this many points over the steady part
+MODEL_POINTS = 2048
+RATIO_UNIT = "J/s per N/m (= m^2/s)"
+
+
+def canonical(name: str) -> str:
+    """Full parameter name (``k`` → ``k_N_m``); ValueError naming --fix for an unknown one."""
+    full = ALIASES.get(name.strip(), name.strip())
+    if full not in PARAMETERS:
+        raise ValueError(f"--fix: unknown parameter {name!r} (expected one of "
+                         f"{', '.join(f'{s} ({f})' for s, f in ALIASES.items())})")
+    return full
+
+
+# --------------------------------------------------------------------------- measured statistics (a container)
+@dataclasses.dataclass(frozen=True)
+class ProfileData:
+    """Per-line phase-free statistics of the rippled lines of a measured image (made by ``rippljax.afm``).
+
+    stats: (n_lines, 1 + len(QUANTILES)): λ (nm), then the fraction of the line's levelled pixels over the
+    whole-period window ``window_nm`` of its steady part that lie at or below each of ``levels_nm`` (the
+    pooled quantiles of all lines at :data:`QUANTILES`): the empirical height distribution at fixed
+    heights, an unbiased estimate of the model's (its quantiles, order statistics, are not). noise_nm:
+    the pixel-noise std; line_length_nm, pixel_nm, trim, degree: how the lines were sampled and levelled;
+    wavelength_nm, amplitude_nm (and errors): the image's measurement, for the start; median_line: the
+    levelled median-A line (for the plot).
+    """
+
+    stats: np.ndarray
+    noise_nm: float
+    line_length_nm: float
+    pixel_nm: float
+    trim: float
+    degree: int
+    wavelength_nm: float
+    amplitude_nm: float
+    wavelength_err_nm: float | None
+    single_line_lambda_err_nm: float | None
+    median_line: np.ndarray
+    window_nm: tuple  # the whole-period window whose heights give the distribution
+    levels_nm: np.ndarray  # heights at which the distribution is compared (pooled quantiles at QUANTILES)
+
+    @property
+    def n_lines(self) -> int:
+        return int(self.stats.shape[0])
+
+    @property
+    def mean(self) -> np.ndarray:
+        return self.stats.mean(axis=0)
+
+
+# --------------------------------------------------------------------------- the model
+def _one_stats(logp, base, xs, project, xw, levels, noise, solver, layout):
+    """Statistics of one parameter set ln(N, N0, k, σ): [smooth λ, CDF at the levels], and the hard A."""
+    import jax.numpy as jnp
+
+    import rippljax as rj
+
+    N, N0, k, sigma = (jnp.exp(logp[i]) for i in range(4))
+    scene = base.replace(N_nm_s=N, N0_J_s=N0, k_N_m=k, sigma_nm=sigma)
+    sim = rj.simulate(scene, solver, layout=layout)
+    obs = rj.observables(sim)
+    h = project @ jnp.interp(xs, sim.x_nm, sim.height_nm)  # levelled over the steady part like the measured lines
+    h = jnp.interp(xw, xs, h)  # over the whole-period window
+    return jnp.concatenate([obs.smooth_wavelength_nm[None], noisy_cdf(h, levels, noise)]), obs.amplitude_nm
+
+
+def noisy_cdf(h, levels, noise_nm):
+    """P(h + ε ≤ level) for h uniform over the samples, ε ~ N(0, s²), s = √(noise² + floor²).
+
+    Exact and smooth in every h_j. The floor, ``NOISE_FLOOR`` × the span of ``levels``, keeps it smooth
+    for noise-free data (a few sample spacings in height); it adds 4e-6 of the span² to the variance.
+    (A floor of 1 % of the span, about the pixel noise of the bump images, biased their fitted N by
+    several per cent: it must stay below the noise.)
+    """
+    import jax.numpy as jnp
+    from jax.scipy.special import ndtr
+
+    s = jnp.sqrt(noise_nm**2 + (NOISE_FLOOR * (levels[-1] - levels[0])) ** 2)
+    return jnp.mean(ndtr((levels[:, None] - h[None, :]) / s), axis=1)
+
+
+def _make_batch():
+    import functools
+
+    import jax
+
+    @functools.partial(jax.jit, static_argnames=("solver", "layout"))
+    def batch(logp, base, xs, project, xw, levels, noise, *, solver, layout):
+        return jax.vmap(lambda x: _one_stats(x, base, xs, project, xw, levels, noise, solver, layout))(logp)
+
+    return batch
+
+
+class _Lazy:
+    fn = None
+
+    def __call__(self, *args, **kwargs):
+        if self.fn is None:
+            self.fn = _make_batch()
+        return self.fn(*args, **kwargs)
+
+
+#: one jitted, vmapped function: compiled once per (batch size, layout, solver) and reused across fits
+_batch_stats = _Lazy()
+
+
+class Model:
+    """Model statistics (λ, height CDF) of parameter sets, one ``vmap`` per batch."""
+
+    def __init__(self, data: ProfileData, v_um_s: float, pileup: str, sigma_min_nm: float, solver=None,
+                 batch: int = 5):
+        import jax.numpy as jnp
+
+        import rippljax as rj
+
+        self.v_um_s, self.pileup = float(v_um_s), pileup
+        self.batch, self.calls = int(batch), 0
+        self.solver = rj.SmoothTracker() if solver is None else solver
+        L = data.line_length_nm
+        self.length_nm = L
+        # one layout for every parameter set: sized for the smallest σ seen at the start (finest steps)
+        self.layout = rj.layout_for(L / sigma_min_nm, self.solver)
+        lo, hi = data.trim * L, (1.0 - data.trim) * L
+        xs = np.linspace(lo, hi, MODEL_POINTS)
+        t = np.linspace(-1.0, 1.0, MODEL_POINTS)
+        V = np.vander(t, data.degree + 1) if data.degree is not None else np.zeros((MODEL_POINTS, 0))
+        project = np.eye(MODEL_POINTS) - V @ np.linalg.pinv(V) if V.shape[1] else np.eye(MODEL_POINTS)
+        self.base = rj.make_scene(length_um=L * 1e-3, pileup=pileup, v_um_s=self.v_um_s)
+        xw = np.linspace(*data.window_nm, MODEL_POINTS)
+        self.consts = (jnp.asarray(xs), jnp.asarray(project), jnp.asarray(xw), jnp.asarray(data.levels_nm),
+                       jnp.asarray(data.noise_nm))
+        self.xs = xs
+
+    def stats(self, logp_full: np.ndarray):
+        """(batch, 4) ln(N, N0, k, σ) → (stats (batch, 1+Q), hard amplitude (batch,)).
+
+        Batches are padded to a multiple of ``self.batch`` so that one compilation serves every call.
+        """
+        x = np.atleast_2d(np.asarray(logp_full, float))
+        n = x.shape[0]
+        size = self.batch * max(1, math.ceil(n / self.batch))
+        pad = np.concatenate([x, np.repeat(x[-1:], size - n, axis=0)])
+        outs, amps = [], []
+        for i in range(0, size, self.batch):
+            out, amp = _batch_stats(pad[i:i + self.batch].astype(np.float32), self.base, *self.consts,
+                                    solver=self.solver, layout=self.layout)
+            outs.append(np.asarray(out, float))
+            amps.append(np.asarray(amp, float))
+        self.calls += 1
+        return np.concatenate(outs)[:n], np.concatenate(amps)[:n]
+
+    def profile(self, p: dict):
+        """(x_nm, height_nm) of the simulated line at parameters ``p``."""
+        import rippljax as rj
+
+        scene = self.base.replace(**{n: float(p[n]) for n in PARAMETERS})
+        sim = rj.simulate(scene, self.solver, layout=self.layout)
+        return np.asarray(sim.x_nm, float), np.asarray(sim.height_nm, float)
+
+
+@dataclasses.dataclass
+class ProfileFit:
+    values: dict
+    errors: dict
+    fixed: dict
+    identifiable: dict
+    derived: dict  # name -> (value, err, unit)
+    data: ProfileData
+    model_stats: np.ndarray
+    model_amplitude_nm: float
+    chi2: float
+    dof: int
+    iterations: int
+    start: dict
+    jacobian_check: dict
+    error_basis: str
+    v_um_s: float
+    pileup: str
+    source: str = ""
+    model: Model | None = None
+    free: tuple = ()
+    raw_values: dict = dataclasses.field(default_factory=dict)  # all four at the optimum (k at K_REFERENCE if unfixed)
+    converged: bool = True
+    convergence: dict = dataclasses.field(default_factory=dict)
+
+    def to_json(self) -> dict:
+        def num(x):
+            return None if x is None or not math.isfinite(float(x)) else float(x)
+
+        out = {"file": self.source, "v_um_s": self.v_um_s, "pileup": self.pileup}
+        for n in PARAMETERS:
+            out[n] = {"value": num(self.values[n]), "err": num(self.errors[n]), "fixed": n in self.fixed}
+        for n, (value, err, unit) in self.derived.items():
+            out[n] = {"value": num(value), "err": num(err), "unit": unit}
+        out["identifiable"] = dict(self.identifiable)
+        out["fixed"] = dict(self.fixed)
+        out["free"] = list(self.free)
+        d = self.data
+        out["measured"] = {
+            "wavelength_nm": d.wavelength_nm, "wavelength_err_nm": num(d.wavelength_err_nm),
+            "amplitude_nm": d.amplitude_nm, "n_lines_used": d.n_lines, "pixel_noise_nm": d.noise_nm,
+            "line_length_nm": d.line_length_nm, "pixel_nm": d.pixel_nm,
+        }
+        out["model"] = {"wavelength_nm": float(self.model_stats[0]), "amplitude_nm": self.model_amplitude_nm}
+        out["height_distribution"] = {"height_nm": [float(x) for x in d.levels_nm],
+                                      "cdf_measured": [float(x) for x in d.mean[1:]],
+                                      "cdf_model": [float(x) for x in self.model_stats[1:]],
+                                      "window_nm": [float(x) for x in d.window_nm]}
+        out["chi2"], out["dof"] = num(self.chi2), int(self.dof)
+        out["iterations"] = int(self.iterations)
+        out["start"] = self.start
+        out["jacobian"] = f"central finite differences in ln p, step {FD_STEP:g}"
+        out["jacobian_check"] = self.jacobian_check
+        out["error_basis"] = self.error_basis
+        out["converged"] = bool(self.converged)
+        out["convergence"] = dict(self.convergence)
+        out["method"] = ("simulator fit (rippljax.simulate, SmoothTracker) to the lines' mean wavelength and "
+                         f"height distribution (CDF at the pooled {QUANTILES[0]:g}..{QUANTILES[-1]:g} quantiles, "
+                         f"{len(QUANTILES)} levels) over whole periods of the levelled steady part, pixel noise "
+                         "added to the model; Levenberg-Marquardt in ln p")
+        return out
+
+
+def _free_and_full(fixed: dict):
+    """Free parameter names and a function ln(free) -> ln(N, N0, k, σ) (k at K_REFERENCE if N0, k both free)."""
+    free = [n for n in PARAMETERS if n not in fixed]
+    ratio_only = "N0_J_s" in free and "k_N_m" in free
+    if ratio_only:
+        free.remove("k_N_m")
+
+    def full(logq):
+        logq = np.atleast_2d(logq)
+        out = np.empty((logq.shape[0], 4))
+        for j, n in enumerate(PARAMETERS):
+            if n in free:
+                out[:, j] = logq[:, free.index(n)]
+            elif n == "k_N_m" and ratio_only:
+                out[:, j] = math.log(K_REFERENCE)
+            else:
+                out[:, j] = math.log(fixed[n])
+        return out
+
+    return tuple(free), ratio_only, full
+
+
+def _starts(data: ProfileData, fixed: dict, v: float, curves, n_spread: int = 9):
+    """Candidate (N, N0, k, σ) from the master curves, as a list of dicts."""
+    lam, A = data.wavelength_nm, data.amplitude_nm
+    Gs = np.asarray(curves.Gamma_s * -np.expm1(-np.linspace(float(curves._u(curves.Gamma_c + 0.005)),
+                                                            float(curves._u(curves.Gamma_max)), 400)))
+    f = np.asarray(curves.wavelength_over_sigma(Gs), float)
+    g = np.asarray(curves.amplitude_v_over_N_sigma(Gs), float)
+    cands = []
+    if "sigma_nm" in fixed:
+        sigma = fixed["sigma_nm"]
+        if "N0_J_s" in fixed and "k_N_m" in fixed:
+            Gam = [fixed["N0_J_s"] * 1e15 / (fixed["k_N_m"] * sigma * v)]
+        else:
+            mis = np.abs(np.log(f * sigma / lam))
+            # every local minimum of the mismatch (λ(Γ) turns near Γ_c), best first
+            idx = [i for i in range(len(Gs)) if (i == 0 or mis[i] <= mis[i - 1]) and (i == len(Gs) - 1 or mis[i] <= mis[i + 1])]
+            idx = sorted(idx, key=lambda i: mis[i])[:3]
+            Gam = [float(Gs[i]) for i in idx]
+        sig = [sigma] * len(Gam)
+    else:
+        pick = np.linspace(0, len(Gs) - 1, n_spread).astype(int)
+        # σ = λ/f(Γ); keep lines of at most 1000 σ (the cost grows with L/σ)
+        Gam, sig = [], []
+        for i in pick:
+            s = lam / f[i]
+            if data.line_length_nm / s <= 1000:
+                Gam.append(float(Gs[i]))
+                sig.append(float(s))
+    for G0, s in zip(Gam, sig):
+        gi = float(np.interp(G0, Gs, g)) if G0 >= Gs[0] else float(g[0])
+        p = {"sigma_nm": s, "N_nm_s": fixed.get("N_nm_s", A * v * 1e3 / (s * gi))}
+        if "k_N_m" in fixed:
+            p["k_N_m"] = fixed["k_N_m"]
+            p["N0_J_s"] = fixed.get("N0_J_s", G0 * p["k_N_m"] * s * v * 1e-15)
+        elif "N0_J_s" in fixed:
+            p["N0_J_s"] = fixed["N0_J_s"]
+            p["k_N_m"] = p["N0_J_s"] * 1e15 / (G0 * s * v)
+        else:
+            p["k_N_m"] = K_REFERENCE
+            p["N0_J_s"] = G0 * K_REFERENCE * s * v * 1e-15
+        p["Gamma"] = G0
+        cands.append(p)
+    return cands
+
+
+def fit_profile_data(data: ProfileData, *, v_um_s: float, fix: dict | None = None, pileup: str = "1d",
+                     max_iter: int = 15, solver=None, source: str = "") -> ProfileFit:
+    """Fit the simulator to the statistics ``data`` of measured lines at scan velocity ``v_um_s`` (µm/s).
+
+    ``fix``: {name: value} in the parameters' units (short names k, N0, sigma, N accepted). Runs in
+    float64 (``jax.enable_x64`` inside; the global setting is left alone), so the FD Jacobian is clear
+    of rounding. ValueError (naming the parameter) for bad input.
+    """
+    import jax
+
+    with jax.enable_x64(True):
+        return _fit(data, v_um_s, fix, pileup, max_iter, solver, source)
+
+
+def _fit(data, v_um_s, fix, pileup, max_iter, solver, source):
+    import rippljax as rj
+
+    fixed = canonical_fixes(fix, canonical)
+    for n, x in fixed.items():
+        if not (math.isfinite(x) and x > 0):
+            raise ValueError(f"--fix: {n} must be a positive finite number, got {x}")
+    v = float(v_um_s)
+    if not (math.isfinite(v) and v > 0):
+        raise ValueError(f"--v: the scan velocity must be a positive number of µm/s, got {v_um_s}")
+    if data.n_lines < 1:
+        raise ValueError(f"{source or 'profile'}: no rippled lines to fit")
+    curves = rj.master_curves(pileup)
+    free, ratio_only, full = _free_and_full(fixed)
+    cands = _starts(data, fixed, v, curves)
+    if not cands:
+        raise ValueError(f"{source}: no start: lambda = {data.wavelength_nm:g} nm is outside the master curves")
+    model = Model(data, v, pileup, sigma_min_nm=min(c["sigma_nm"] for c in cands), solver=solver,
+                  batch=2 * len(free) + 1)
+
+    # weights: the statistics' scatter over lines (floored), or fixed scales for one line
+    n = data.n_lines
+    dbar = data.mean
+    if n > 1:
+        var = data.stats.var(axis=0, ddof=1) / n
+        basis = (f"linearised propagation of the covariance of the per-line statistics over {n} lines "
+                 "(Cov = G Sigma_d G^T / n, G = (J^T W J)^-1 J^T W)")
+    else:
+        lam_err = data.single_line_lambda_err_nm or 0.005 * data.wavelength_nm
+        n_px = data.median_line.size * (data.window_nm[1] - data.window_nm[0]) / max(data.line_length_nm, 1e-30)
+        p_ = np.asarray(QUANTILES)
+        var = np.concatenate([[lam_err**2], p_ * (1 - p_) / max(n_px, 1.0)])
+        basis = "one line: (J^T W J)^-1 scaled by chi2/dof (no scatter over lines to propagate)"
+    floor = np.concatenate([[(1e-4 * data.wavelength_nm) ** 2], np.full(len(QUANTILES), 1e-3**2)])
+    var = np.maximum(var, floor)
+    w = 1.0 / np.sqrt(var)
+
+    def chi2_of(S):
+        r = (S - dbar) * w
+        return float(np.sum(r**2)) if np.all(np.isfinite(r)) else math.inf
+
+    # pick the best start (all simulated at once)
+    logq_c = np.array([[math.log(c[nm]) for nm in free] for c in cands]).reshape(len(cands), len(free))
+    S_c, _ = model.stats(full(logq_c))
+    chi_c = [chi2_of(s) for s in S_c]
+    best = int(np.argmin(chi_c))
+    start = {k_: float(x) for k_, x in cands[best].items()}
+    start["chi2"] = chi_c[best]
+    start["candidates"] = len(cands)
+
+    def batch(X):
+        return model.stats(full(X))
+
+    def evaluate(logq):
+        if logq.size == 0:
+            S, amp = (x[0] for x in batch(np.zeros((1, 0))))
+            J = np.zeros((len(dbar), 0))
+        else:
+            S, amp, J = central_difference(batch, logq, FD_STEP)
+        return (S - dbar) * w, J * w[:, None], (S, amp, J)
+
+    lm = levenberg_marquardt_host(evaluate, logq_c[best], max_iter=max_iter)
+    logq, (S, amp, J), chi = lm.x, lm.aux, lm.chi2
+    if free:
+        # Jacobian check: halve the FD step
+        _, _, J2 = central_difference(batch, logq, FD_STEP / 2)
+        scale = np.maximum(np.abs(J).max(axis=0), 1e-30)
+        jac_check = {"fd_step": FD_STEP, "max_relative_change_at_half_step": float(np.max(np.abs(J2 - J) / scale))}
+    else:
+        jac_check = {}
+
+    dof = len(dbar) - len(free)
+    Jw = J * w[:, None]
+    if free:
+        analysis = analyse_jacobian(Jw, RTOL_FINITE_DIFFERENCE)
+        if n > 1:
+            cov = sandwich_covariance(analysis, Jw, w, np.cov(data.stats, rowvar=False, ddof=1), n)
+        else:
+            cov = analysis.covariance * (chi / max(dof, 1))
+        analysis = analysis._replace(covariance=cov)
+    else:
+        analysis = Analysis(np.zeros((0, 0)), np.zeros(0), np.zeros((0, 0)), np.ones(0, bool), 0)
+    ident_free = analysis.identifiable
+    lp = full(logq)[0]
+    p = dict(zip(PARAMETERS, np.exp(lp)))
+    values, errors, identifiable = {}, {}, {}
+    for nm in PARAMETERS:
+        if nm in fixed:
+            values[nm], errors[nm], identifiable[nm] = fixed[nm], 0.0, True
+        elif nm in free:
+            j = free.index(nm)
+            ok = bool(ident_free[j])
+            identifiable[nm] = ok
+            values[nm] = float(p[nm]) if ok else None
+            errors[nm] = float(p[nm] * math.sqrt(max(analysis.covariance[j, j], 0.0))) if ok else None
+        else:  # k held at the reference
+            values[nm], errors[nm], identifiable[nm] = None, None, False
+    if ratio_only:
+        values["N0_J_s"], errors["N0_J_s"], identifiable["N0_J_s"] = None, None, False
+
+    def derived_q(grad_full):
+        """value, err, ok of exp(grad_full · ln p) with ln p = full(ln q): delta method on the free part."""
+        value = float(np.exp(np.dot(grad_full, lp)))
+        gq = np.array([grad_full[PARAMETERS.index(nm)] for nm in free])
+        return derived_from_gradient(value, gq, analysis)
+
+    derived = {}
+    val, err, ok = derived_q(np.array([0.0, 1.0, -1.0, 0.0]))
+    derived["N0_over_k"] = (val, err, RATIO_UNIT)
+    identifiable["N0_over_k"] = ok
+    val, err, ok = derived_q(np.array([0.0, 1.0, -1.0, -1.0]))
+    derived["Gamma"] = (val * 1e15 / v, None if err is None else err * 1e15 / v, "dimensionless: N0/(k sigma v)")
+    identifiable["Gamma"] = ok
+    convergence = {
+        "predicted_chi2_decrease": float(lm.decrease),
+        "criterion": f"a Gauss-Newton step from the result would lower chi2 by <= {CONVERGED_CHI2_DECREASE:g}",
+        "stop": lm.stop,
+    }
+    return ProfileFit(values=values, errors=errors, fixed=fixed, identifiable=identifiable, derived=derived,
+                      data=data, model_stats=S, model_amplitude_nm=float(amp), chi2=chi, dof=dof,
+                      iterations=lm.iterations, start=start, jacobian_check=jac_check, error_basis=basis, v_um_s=v,
+                      pileup=pileup, source=source, model=model, free=free,
+                      raw_values={k_: float(x) for k_, x in p.items()}, converged=lm.converged,
+                      convergence=convergence)
