@@ -5,23 +5,30 @@ One row per condition (load and velocity), header names carry their units::
     # comment lines start with '#'
     F_N_nN,v_um_s,wavelength_nm,wavelength_err_nm,amplitude_nm,amplitude_err_nm[,lateral_force_max_nN,lateral_force_max_err_nN]
 
-- ``F_N_nN`` normal load (nN, > 0); ``v_um_s`` scan velocity (µm/s, > 0);
-- ``wavelength_nm`` ripple wavelength λ (nm, > 0) with its 1σ error
-  ``wavelength_err_nm`` (> 0). An **empty** ``wavelength_nm`` means no ripples
-  were seen at that row; its other measurement cells may then be empty too.
-- ``amplitude_nm`` A, half the peak-to-valley corrugation (nm, > 0), with
-  ``amplitude_err_nm`` (> 0); may be empty in a rippled row (then λ alone is used).
-- optional ``lateral_force_max_nN`` F_L,max (nN, > 0) with
-  ``lateral_force_max_err_nN``; either both columns or neither; cells may be empty.
+- ``F_N_nN`` normal load (nN, > 0) and ``v_um_s`` scan velocity (µm/s, > 0), in every row.
+- A **rippled row** has a ``wavelength_nm`` λ (nm, > 0) with its 1σ error
+  ``wavelength_err_nm`` (> 0); ``amplitude_nm`` A, half the peak-to-valley
+  corrugation (nm, > 0), with ``amplitude_err_nm`` (> 0), may be empty (then
+  λ alone is used); the optional ``lateral_force_max_nN`` F_L,max (nN, > 0)
+  with ``lateral_force_max_err_nN`` (> 0) likewise (either both columns or
+  neither in the header).
+- A **no-ripple row** has an **empty** ``wavelength_nm``: no ripples were seen
+  there. It is a censored observation, not a value to fit: the model must put
+  that row below the onset (Γ < Γ_c). Its other cells may be empty or any
+  number ≥ 0 — an amplitude of zero, or within its error of zero, with zero
+  errors, as ``rippljax measure`` writes for a flat image — and are not fitted.
 
-Every problem is reported as one line ``FILE:LINE:COLUMN: message`` (lines and
-columns counted from 1) by :class:`MeasurementError`, a ``ValueError``.
+Numbers are plain decimals (``12``, ``-0.5``, ``1.2e-15``). Every problem is
+reported as one line ``FILE:LINE:COLUMN: message`` (lines and columns counted
+from 1; lines end at ``\\n``, ``\\r\\n`` or ``\\r``) by :class:`MeasurementError`,
+a ``ValueError``; the reader raises nothing else.
 """
 
 from __future__ import annotations
 
 import math
 import pathlib
+import re
 from typing import NamedTuple
 
 import numpy as np
@@ -44,8 +51,9 @@ class MeasurementError(ValueError):
 class Series(NamedTuple):
     """A series of measured rows (NumPy arrays, one entry per row; NaN where a cell is empty).
 
-    rippled: whether ripples were seen (a wavelength is given). has_amplitude,
-    has_force: whether that row's A or F_L,max enters the fit. lines: the file
+    rippled: whether ripples were seen (a wavelength is given); the other rows are
+    censored (no ripples: the model must put them below the onset). has_amplitude,
+    has_force: whether that row's A or F_L,max enters the fit (rippled rows only). lines: the file
     line of each row (for messages). source: the file name.
     """
 
@@ -96,25 +104,41 @@ def read_series(path) -> Series:
     return parse_series(text, name)
 
 
+_NUMBER = re.compile(r"[+-]?(?:[0-9]+(?:\.[0-9]*)?|\.[0-9]+)(?:[eE][+-]?[0-9]+)?")
+_NOT_FINITE = re.compile(r"[+-]?(?:inf|infinity|nan)", re.IGNORECASE)
+
+
+def _lines(text: str):
+    """The file's lines, split at \\n, \\r\\n or \\r only (the line numbers an editor shows)."""
+    if text.startswith("\ufeff"):
+        text = text[1:]
+    return re.split(r"\r\n|\r|\n", text)
+
+
 def parse_series(text: str, name: str = "<string>") -> Series:
-    """Parse the text of a measurement CSV; ``name`` is used in the messages."""
+    """Parse the text of a measurement CSV; ``name`` is used in the messages.
+
+    Raises :class:`MeasurementError` (and nothing else) for any text that is not a valid file.
+    """
 
     def fail(line, col, message):
         raise MeasurementError(f"{name}:{line}:{col}: {message}")
 
-    header, header_line, rows, comments = None, 0, [], []
+    if not isinstance(text, str):
+        raise MeasurementError(f"{name}:1:1: expected the text of a CSV file, got {type(text).__name__}")
+    header, rows, comments = None, [], []
     last = 1
-    for number, raw in enumerate(text.splitlines(), 1):
-        last = number
+    for number, raw in enumerate(_lines(text), 1):
         stripped = raw.strip()
         if not stripped:
             continue
+        last = number
         if stripped.startswith("#"):
             comments.append(stripped[1:].strip())
             continue
         cells = [c.strip() for c in raw.split(",")]
         if header is None:
-            header, header_line = cells, number
+            header = cells
             for col, cell in enumerate(cells, 1):
                 if cell not in COLUMNS:
                     fail(number, col, f"unknown column {cell!r} (expected {', '.join(COLUMNS)})")
@@ -139,31 +163,39 @@ def parse_series(text: str, name: str = "<string>") -> Series:
     columns = {c: np.full(len(rows), np.nan) for c in COLUMNS}
     index = {c: header.index(c) for c in header}
     for r, (number, cells) in enumerate(rows):
+        values = {}
         for c, i in index.items():
             cell = cells[i]
             if cell == "":
                 continue
-            try:
-                value = float(cell)
-            except ValueError:
+            if _NOT_FINITE.fullmatch(cell):
+                fail(number, i + 1, f"column {c!r}: must be a finite number, got {cell!r}")
+            if not _NUMBER.fullmatch(cell):
                 fail(number, i + 1, f"column {c!r}: expected a number, got {cell!r}")
+            value = float(cell)
             if not math.isfinite(value):
                 fail(number, i + 1, f"column {c!r}: must be a finite number, got {cell!r}")
-            if value <= 0:
-                fail(number, i + 1, f"column {c!r}: must be positive, got {cell!r}")
+            values[c] = value
+        rippled = "wavelength_nm" in values
+        for c, i in sorted(index.items(), key=lambda item: item[1]):
+            if c in ("F_N_nN", "v_um_s"):
+                if c not in values:
+                    fail(number, i + 1, f"column {c!r}: empty cell (a value is required in every row)")
+                if values[c] <= 0:
+                    fail(number, i + 1, f"column {c!r}: must be positive, got {cells[i]!r}")
+            elif c in values and values[c] < 0:
+                fail(number, i + 1, f"column {c!r}: must not be negative, got {cells[i]!r}")
+            elif rippled and c in values and values[c] == 0:
+                why = ("an empty wavelength_nm marks a row without ripples" if c in ERRORS
+                       else "a zero error would give its value infinite weight")
+                fail(number, i + 1, f"column {c!r}: must be positive in a rippled row, got {cells[i]!r} ({why})")
+        if rippled:
+            for value_col, err_col in ERRORS.items():
+                if value_col in values and err_col not in values:
+                    fail(number, index[err_col] + 1,
+                         f"column {err_col!r}: empty cell (the error of {value_col!r} is required)")
+        for c, value in values.items():
             columns[c][r] = value
-        for c in ("F_N_nN", "v_um_s"):
-            if math.isnan(columns[c][r]):
-                fail(number, index[c] + 1, f"column {c!r}: empty cell (a value is required in every row)")
-        rippled = not math.isnan(columns["wavelength_nm"][r])
-        for value_col, err_col in ERRORS.items():
-            if value_col not in index:
-                continue
-            if value_col == "wavelength_nm" or rippled:
-                has_value = not math.isnan(columns[value_col][r])
-                has_err = not math.isnan(columns[err_col][r])
-                if has_value and not has_err:
-                    fail(number, index[err_col] + 1, f"column {err_col!r}: empty cell (the error of {value_col!r} is required)")
     rippled = np.isfinite(columns["wavelength_nm"])
     has_amplitude = rippled & np.isfinite(columns["amplitude_nm"])
     has_force = rippled & np.isfinite(columns["lateral_force_max_nN"])
@@ -201,16 +233,19 @@ def series_from_arrays(*, F_N_nN, v_um_s, wavelength_nm, wavelength_err_nm, ampl
 
 
 def write_series(path, series: Series, comments=(), *, force=False) -> None:
-    """Write a series as a measurement CSV (``comments`` become ``#`` lines); refuses to overwrite without ``force``."""
+    """Write a series as a measurement CSV (``comments`` become ``#`` lines); refuses to overwrite without ``force``.
+
+    Values are written exactly (``repr``), so :func:`read_series` gives the same numbers back.
+    """
     path = pathlib.Path(path)
     if path.exists() and not force:
         raise FileExistsError(f"{path}: exists; pass force=True to overwrite it")
     names = list(REQUIRED) + (list(OPTIONAL) if series.has_lateral_force else [])
-    lines = [f"# {c}" for c in comments] + [",".join(names)]
+    lines = [f"# {line}".rstrip() for c in comments for line in _lines(str(c))] + [",".join(names)]
     for r in range(series.n_rows):
         cells = []
         for c in names:
-            x = getattr(series, c)[r]
-            cells.append("" if math.isnan(x) else f"{x:.6g}")
+            x = float(getattr(series, c)[r])
+            cells.append("" if math.isnan(x) else repr(x))
         lines.append(",".join(cells))
-    path.write_text("\n".join(lines) + "\n")
+    path.write_text("\n".join(lines) + "\n", encoding="utf-8")

@@ -2,12 +2,18 @@
 
 Predictions come from the master curves (``rippljax.master_curves``): each row's
 Γ = N0/(kσv) gives λ = σ·f(Γ), A = (Nσ/v)·g(Γ), F_L,max = kσ·p(Γ). Residuals are
-(model − data)/error for every measured value. The onset enters as a smooth
-hinge on Γ − Γ_c: a row without ripples costs ``hinge((Γ − Γ_c)/Γ_c)/τ`` and a
-rippled row ``hinge((Γ_c − Γ)/Γ_c)/τ``, with hinge(x) = ε·softplus(x/ε),
-ε = 0.002, τ = 0.01 (a model 1 % on the wrong side of the onset costs about
-one error bar). The penalties are ≈ 0 wherever the data and the model agree
-on the regime, and are not counted as data in χ²/dof.
+(model − data)/error for every measured value of a rippled row.
+
+The onset is an inequality: a row without ripples (a censored observation) must
+have Γ < Γ_c, a rippled row Γ > Γ_c. It enters as a stiff smooth hinge on
+x = (Γ − Γ_c)/Γ_c: a row without ripples costs ``hinge(x)/τ``, a rippled row
+``hinge(−x)/τ``, hinge(x) = ε·softplus((x + m)/ε) with ε = 5e-4, τ = 1e-3 and a
+margin m = 1e-3: a model on the wrong side of the onset by 0.1 % of Γ_c costs
+about 2 error bars, and the penalty's pull at the onset itself outweighs
+several error bars of any data, so a fit that can keep a row on its side does
+(it then sits about 0.1 % inside). The penalties are ≈ 0 wherever the data and
+the model agree on the regime away from the onset, and are not counted as data
+in χ²/dof or in the errors (:mod:`fitting.fit_series`).
 """
 
 from __future__ import annotations
@@ -19,12 +25,14 @@ import numpy as np
 
 from rippljax.master import MasterCurves
 
-ONSET_EPS = 0.002
-ONSET_TAU = 0.01
+#: width ε, scale τ and margin m of the onset hinge (relative to Γ_c)
+ONSET_EPS = 5e-4
+ONSET_TAU = 1e-3
+ONSET_MARGIN = 1e-3
 
 
 def _hinge(x):
-    return ONSET_EPS * jax.nn.softplus(x / ONSET_EPS)
+    return ONSET_EPS * jax.nn.softplus((x + ONSET_MARGIN) / ONSET_EPS)
 
 
 class Problem(eqx.Module):
