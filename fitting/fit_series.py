@@ -20,10 +20,10 @@ import numpy as np
 from rippljax.master import master_curves
 
 from .measurements import Series
-from .models import canonical_name, model_for
-from .optimisers import run_method
+from .models import canonical_fixes, canonical_name, model_for
+from .optimisers import METHODS, convergence, run_method
 from .problem import make_problem
-from .uncertainty import analyse, correlation, derived
+from .uncertainty import CONVERGED_CHI2_DECREASE, analyse, correlation, derived
 
 
 @dataclasses.dataclass
@@ -54,6 +54,17 @@ class FitResult:
     source: str
     raw_values: dict  # every parameter at the optimum, including an arbitrary split of a degenerate pair
     logp: np.ndarray = None
+    onset: dict = dataclasses.field(default_factory=dict)  # Γ_c, whether the model respects each row's regime
+
+    @property
+    def converged(self) -> bool:
+        """Whether the optimiser reached the optimum (the Gauss-Newton test of :mod:`fitting.uncertainty`)."""
+        return bool(self.optimiser.get("converged", False))
+
+    @property
+    def onset_respected(self) -> bool:
+        """Whether the fitted model puts every no-ripple row below the onset and every rippled row above it."""
+        return bool(np.all(np.asarray(self.rows["rippled_model"]) == np.asarray(self.rows["rippled_data"])))
 
     @property
     def chi2_dof(self):
@@ -81,6 +92,7 @@ class FitResult:
         }
         out["singular_values"] = [float(s) for s in self.singular_values]
         out["optimizer"] = dict(self.optimiser)
+        out["onset"] = dict(self.onset)
         out["rows"] = [{k: (num(v[i]) if not isinstance(v[i], (bool, np.bool_)) else bool(v[i]))
                         for k, v in self.rows.items()} for i in range(len(self.rows["F_N_nN"]))]
         return out
@@ -134,9 +146,15 @@ def fit(series: Series, *, pileup="1d", fix=None, offset=False, method="lm", n_s
 
 
 def _fit(series, pileup, fix, offset, method, n_starts, progress, curves):
+    if pileup not in ("1d", "3d"):
+        raise ValueError(f"--pileup: expected 1d or 3d, got {pileup!r}")
+    if method not in METHODS:
+        raise ValueError(f"--method: expected one of {', '.join(METHODS)}, got {method!r}")
+    if isinstance(n_starts, bool) or not isinstance(n_starts, (int, np.integer)) or n_starts < 1:
+        raise ValueError(f"--starts: must be an integer >= 1, got {n_starts!r}")
     curves = master_curves(pileup) if curves is None else curves
     model = model_for(series, offset=offset)
-    fixed = {canonical_name(n, model): float(v) for n, v in (fix or {}).items()}
+    fixed = canonical_fixes(fix, lambda n: canonical_name(n, model))
     bounds = model.bounds(series)
     for n, v in fixed.items():
         lo, hi = bounds[n]
@@ -151,12 +169,15 @@ def _fit(series, pileup, fix, offset, method, n_starts, progress, curves):
     chi2 = np.where(np.isfinite(result.chi2), result.chi2, np.inf)
     best = int(np.argmin(chi2))
     logp = problem.logp_of_z(jnp.asarray(result.z[best]))
+    check = convergence(problem, result.z)
 
-    # uncertainty from the data residuals (the onset penalties are ~0 at a consistent optimum)
-    analysis = analyse(lambda x: problem.residuals(x), logp)
+    # errors and χ² from the data residuals alone: the onset is an inequality the result respects (or the
+    # onset report says where not), not a measurement; its penalty is ~0 at a consistent optimum
+    analysis = analyse(lambda x: problem.data_residuals(x)[0], logp)
     n_data = series.n_data
-    r = np.asarray(problem.residuals(logp))
+    r = np.asarray(problem.data_residuals(logp)[0])
     chi2_best = float(np.sum(r**2))
+    penalty_chi2 = float(np.sum(np.asarray(problem.residuals(logp))[r.size:] ** 2))
     dof = n_data - analysis.rank
 
     params = {n: float(v) for n, v in problem.params(logp).items()}
@@ -213,6 +234,14 @@ def _fit(series, pileup, fix, offset, method, n_starts, progress, curves):
         "lateral_force_max_model_nN": np.asarray(pred.lateral_force_max_nN),
     }
     ident = analysis.identifiable
+    mismatch = rows["rippled_model"] != series.rippled
+    onset = {
+        "Gamma_c": float(Gc),
+        "no_ripple_rows": int(np.sum(~series.rippled)),
+        "respected": bool(not mismatch.any()),
+        "penalty_chi2": penalty_chi2,
+        "mismatched_lines": [int(x) for x in series.lines[mismatch]],
+    }
     return FitResult(
         model=model.kind,
         pileup=pileup,
@@ -233,9 +262,15 @@ def _fit(series, pileup, fix, offset, method, n_starts, progress, curves):
             "iterations": int(result.iterations[best]),
             "wall_s": wall,
             "starts_within_1_of_best": int(np.sum(chi2 <= chi2[best] + 1.0)),
+            "converged": bool(check.converged[best] and np.isfinite(chi2[best])),
+            "predicted_chi2_decrease": float(check.decrease[best]),
+            "starts_converged": int(np.sum(check.converged)),
+            "convergence_criterion": (f"a Gauss-Newton step from the result would lower chi2 by <= "
+                                      f"{CONVERGED_CHI2_DECREASE:g} (within 0.1 sigma of the local optimum)"),
         },
         rows=rows,
         source=series.source,
         raw_values=params,
         logp=np.asarray(logp),
+        onset=onset,
     )

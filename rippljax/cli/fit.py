@@ -1,10 +1,22 @@
-"""``rippljax fit FILE.csv``: fit a measured series (schema in fitting/measurements.py)."""
+"""``rippljax fit FILE.csv``: fit a measured series (schema in fitting/measurements.py).
+
+Everything the user gives is checked before any computation (the file, the
+``--fix`` values, the ``--plot`` path); the outputs are written only when the
+whole fit succeeded. Exit codes: 0 done, 2 bad input (one line on stderr),
+3 the optimiser did not converge (one line on stderr; ``--allow-unconverged``
+prints the result anyway, flagged). Warnings of the numerical libraries are
+collected into the result (``warnings`` in ``--json``), never printed as noise.
+"""
 
 from __future__ import annotations
 
+import contextlib
 import json
+import logging
 import os
 import sys
+import tempfile
+import warnings
 
 from fitting import MeasurementError, fit, read_series, simulator_check
 from fitting.plot import plot_fit
@@ -35,6 +47,9 @@ def add_parser(subparsers):
     p.add_argument("--plot", metavar="FILE.png", help="write data and model curves (like the paper's figure 5)")
     p.add_argument("--force", action="store_true", help="overwrite an existing --plot file")
     p.add_argument("--quiet", action="store_true", help="no progress on stderr")
+    p.add_argument("--allow-unconverged", action="store_true",
+                   help="print (and plot) a fit whose optimiser did not converge, flagged, with exit code 0; "
+                        "without it such a fit exits 3 with one line saying so")
 
 
 def _fmt(value, err):
@@ -45,38 +60,109 @@ def _fmt(value, err):
     return f"{value:.6g} ± {err:.2g}"
 
 
+#: exit code of a fit whose optimiser did not converge (without --allow-unconverged)
+NOT_CONVERGED = 3
+
+
+def _check_plot_path(path, force):
+    """--plot: not a directory, not an existing file without --force, a writable directory, a known format."""
+    check_output_path("--plot", path, force)
+    if path is None:
+        return
+    from matplotlib.backend_bases import FigureCanvasBase
+
+    suffix = os.path.splitext(path)[1].lower().lstrip(".")
+    formats = FigureCanvasBase.get_supported_filetypes()
+    if suffix not in formats:
+        raise InputError(f"--plot: {path!r} needs a picture suffix ({', '.join('.' + f for f in sorted(formats))})")
+    parent = os.path.dirname(os.path.abspath(path))
+    if not os.access(parent, os.W_OK):
+        raise InputError(f"--plot: directory {parent!r} is not writable")
+
+
+def _write_plot(result, series, path):
+    """Draw into a temporary file beside ``path``, then move it there: ``path`` holds a whole plot or is untouched."""
+    parent, name = os.path.split(os.path.abspath(path))
+    fd, tmp = tempfile.mkstemp(prefix=f".{name}.", suffix=os.path.splitext(name)[1], dir=parent)
+    os.close(fd)
+    try:
+        plot_fit(result, series, tmp)
+        os.replace(tmp, path)
+    finally:
+        if os.path.exists(tmp):
+            os.remove(tmp)
+
+
+@contextlib.contextmanager
+def _quiet_libraries(caught):
+    """Collect Python warnings into ``caught`` (text, once each) and keep JAX's log warnings off stderr."""
+    jax_log = logging.getLogger("jax")
+    level = jax_log.level
+    jax_log.setLevel(logging.ERROR)
+    try:
+        with warnings.catch_warnings(record=True) as records:
+            warnings.simplefilter("always")
+            try:
+                yield
+            finally:
+                for w in records:
+                    text = f"{w.category.__name__}: {w.message}"
+                    if text not in caught:
+                        caught.append(text)
+    finally:
+        jax_log.setLevel(level)
+
+
+def _not_converged_line(result):
+    o = result.optimiser
+    return (f"fit: the optimiser did not converge (method {o['method']}, best of {o['starts']} starts: a "
+            f"Gauss-Newton step would still lower chi2 by {o['predicted_chi2_decrease']:.3g}, "
+            f"{o['starts_converged']} starts converged); try --method lm or more --starts, "
+            "or pass --allow-unconverged to keep the result")
+
+
 def run(args) -> int:
-    check_output_path("--plot", args.plot, args.force)
+    _check_plot_path(args.plot, args.force)
     if args.starts < 1:
         raise InputError(f"--starts: must be >= 1, got {args.starts}")
     try:
         series = read_series(args.file)
     except MeasurementError as error:
         raise InputError(str(error)) from None
-    fixes = {}
-    for name, value in args.fix:
-        if name in fixes:
-            raise InputError(f"--fix: {name} given twice")
-        fixes[name] = value
-    result = fit(series, pileup=args.pileup, fix=fixes, offset=args.offset_load, method=args.method,
-                 n_starts=args.starts, progress=not args.quiet)
-    out = result.to_json()
-    if args.simulate_check:
-        if not args.quiet:
-            sys.stderr.write("fit: simulating every row at the fitted parameters (one vmapped simulation) ...\n")
-        out["simulator_check"] = simulator_check(result, series)
-    if args.plot:
-        plot_fit(result, series, args.plot)
+    caught = []
+    with _quiet_libraries(caught):
+        result = fit(series, pileup=args.pileup, fix=list(args.fix), offset=args.offset_load, method=args.method,
+                     n_starts=args.starts, progress=not args.quiet)
+        if not result.converged and not args.allow_unconverged:
+            sys.stderr.write(f"rippljax: error: {_not_converged_line(result)}\n")
+            return NOT_CONVERGED
+        out = result.to_json()
+        if args.simulate_check:
+            if not args.quiet:
+                sys.stderr.write("fit: simulating every row at the fitted parameters (one vmapped simulation) ...\n")
+            out["simulator_check"] = simulator_check(result, series)
+        if args.plot:
+            _write_plot(result, series, args.plot)
+    out["warnings"] = caught
+    if not result.converged:
+        sys.stderr.write("rippljax: warning: the optimiser did not converge; result kept (--allow-unconverged)\n")
     if args.json:
         print(json.dumps(out))
         return 0
-    print(f"{os.path.basename(args.file)}: {result.model.replace('_', ' ')}, {series.n_rows} rows, pile-up {args.pileup}")
+    print(f"{os.path.basename(args.file)}: {result.model.replace('_', ' ')}, {series.n_rows} rows, pile-up {args.pileup}"
+          + (f", {out['onset']['no_ripple_rows']} without ripples" if out["onset"]["no_ripple_rows"] else ""))
     for n in result.names:
         tag = " (fixed)" if n in result.fixed else ""
         print(f"  {n:18s} {_fmt(result.values[n], result.errors[n])}{tag}")
     for n, (value, err, unit) in result.derived.items():
         print(f"  {n:18s} {_fmt(value, err) if result.identifiable[n] else 'not identifiable'}  [{unit}]")
     print(f"  chi2/dof = {result.chi2:.4g}/{result.dof} = {result.chi2_dof:.4g}")
+    o = result.optimiser
+    print(f"  optimiser {o['method']}: {'converged' if o['converged'] else 'NOT CONVERGED'} "
+          f"({o['iterations']} iterations, {o['starts_converged']}/{o['starts']} starts converged)")
+    if not result.onset["respected"]:
+        print(f"  onset not respected: the model puts the rows of lines {result.onset['mismatched_lines']} "
+              f"on the other side of Gamma_c = {result.onset['Gamma_c']:.4g} than the data")
     bad = [n for n, ok in result.identifiable.items() if not ok]
     if bad:
         print(f"  not identifiable from these data: {', '.join(bad)} "
@@ -85,4 +171,6 @@ def run(args) -> int:
         c = out["simulator_check"]
         print(f"  simulator check: chi2 = {c['chi2_simulated']:.4g} over {c['n_values']} values, "
               f"max |surrogate - simulator|/simulator = {c['max_relative_deviation_surrogate_vs_simulator']}")
+    if caught:
+        print(f"  numerical warnings: {len(caught)} (listed under 'warnings' in --json)")
     return 0
