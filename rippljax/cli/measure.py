@@ -13,6 +13,7 @@ import json
 import math
 import os
 import re
+import sys
 
 from ..afm import AfmFileError, fit_profile, measure_image, read_topography
 from ..afm._fit_profile import canonical
@@ -20,11 +21,16 @@ from ..afm._plot import plot_measurement, plot_profile_fit
 from ..afm._read import SUFFIXES
 from .common import InputError, check_output_path, fix_argument
 
-#: the fitting layer's measurement schema (issue 4); lateral_force_max_nN is optional
+#: the fitting layer's measurement schema (fitting/measurements.py); the lateral force columns are optional
 SCHEMA = ("F_N_nN", "v_um_s", "wavelength_nm", "wavelength_err_nm", "amplitude_nm", "amplitude_err_nm")
-OPTIONAL = ("lateral_force_max_nN",)
-#: the sidecar table a directory may hold (columns: file, F_N_nN, v_um_s[, lateral_force_max_nN])
+OPTIONAL = ("lateral_force_max_nN", "lateral_force_max_err_nN")
+#: the sidecar table a directory may hold (columns: file, F_N_nN, v_um_s[, lateral_force_max_nN[, lateral_force_max_err_nN]])
 CONDITIONS_FILE = "conditions.csv"
+#: relative 1σ error ASSUMED for a lateral force given without its error (stated in a '#' line and on stderr)
+ASSUMED_FORCE_REL_ERR = 0.10
+#: relative 1σ error ASSUMED where a rippled image's measurement gives none (one line with two ridges) or zero
+#: (identical lines): the method's worst error on the simulated images of docs/sections/afm.md's accuracy table
+NO_ERROR_FLOOR = {"wavelength_nm": 0.004, "amplitude_nm": 0.028}
 
 
 def _add_measure_parser(subparsers) -> None:
@@ -105,6 +111,12 @@ def add_parser(subparsers) -> None:
     _add_fit_profile_parser(subparsers)
 
 
+def _force_note(where: str) -> None:
+    sys.stderr.write(f"rippljax measure: note: {where}: lateral_force_max_nN without lateral_force_max_err_nN; "
+                     f"its error is ASSUMED to be {100 * ASSUMED_FORCE_REL_ERR:g} % of the force in rows with "
+                     "ripples (a '#' line before each such row says so)\n")
+
+
 def _conditions_from_text(text: str, where: str) -> dict:
     """'F_N_nN=530,v_um_s=10' -> {'F_N_nN': 530.0, 'v_um_s': 10.0}, checked."""
     values = {}
@@ -112,13 +124,20 @@ def _conditions_from_text(text: str, where: str) -> dict:
         key, sep, value = item.partition("=")
         key = key.strip()
         if not sep or key not in SCHEMA[:2] + OPTIONAL:
-            raise InputError(f"{where}: expected F_N_nN=<nN>,v_um_s=<µm/s>[,lateral_force_max_nN=<nN>], "
-                                 f"got {item.strip()!r}")
+            raise InputError(f"{where}: expected F_N_nN=<nN>,v_um_s=<µm/s>[,lateral_force_max_nN=<nN>"
+                             f"[,lateral_force_max_err_nN=<nN>]], got {item.strip()!r}")
+        if key in values:
+            raise InputError(f"{where}: {key} given twice")
         values[key] = value.strip()
-    return _checked_conditions(values, where)
+    out = _checked_conditions(values, where)
+    if "lateral_force_max_nN" in out and "lateral_force_max_err_nN" not in out:
+        _force_note(where)
+    return out
 
 
 def _checked_conditions(values: dict, where: str) -> dict:
+    """Load, velocity (> 0) and the optional lateral force and its error (> 0) as numbers; InputError naming
+    ``where`` and the column otherwise. An error without its force is refused."""
     out = {}
     for key in SCHEMA[:2] + OPTIONAL:
         text = values.get(key)
@@ -130,10 +149,11 @@ def _checked_conditions(values: dict, where: str) -> dict:
             number = float(text)
         except ValueError:
             raise InputError(f"{where}: {key}: expected a number, got {text!r}") from None
-        if not math.isfinite(number) or number < 0 or (key == "v_um_s" and number == 0):
-            raise InputError(f"{where}: {key}: must be a finite number "
-                                 f"{'> 0' if key == 'v_um_s' else '>= 0'}, got {text!r}")
+        if not math.isfinite(number) or number <= 0:
+            raise InputError(f"{where}: {key}: must be a finite number > 0, got {text!r}")
         out[key] = number
+    if "lateral_force_max_err_nN" in out and "lateral_force_max_nN" not in out:
+        raise InputError(f"{where}: lateral_force_max_err_nN is given without lateral_force_max_nN")
     return out
 
 
@@ -142,17 +162,44 @@ def _fmt(value):
 
 
 def csv_header(with_force: bool) -> str:
+    """The header of the fitting layer's measurement CSV (with both lateral-force columns or neither)."""
     return ",".join(SCHEMA + (OPTIONAL if with_force else ()))
 
 
 def csv_row(conditions: dict, summary: dict, with_force: bool) -> str:
-    """One row of the measurement schema; an empty wavelength means no ripples."""
+    """One row of the measurement schema, preceded by a '#' line for every error it had to assume.
+
+    An empty wavelength means no ripples (``fit`` takes that row as censored: its amplitude, zero or not,
+    and its errors are not fitted). In a rippled row an error the measurement does not give (or gives as
+    zero) is ASSUMED from :data:`NO_ERROR_FLOOR`, and a lateral force without its error gets
+    :data:`ASSUMED_FORCE_REL_ERR` of its value; each assumption is written as a '#' line before the row
+    (and, for the floors, on stderr).
+    """
+    notes = []
+    where = os.path.basename(str(summary.get("file", ""))) or "this row"
     lam = summary["wavelength_nm"] if summary["rippled"] else None
-    cells = [conditions["F_N_nN"], conditions["v_um_s"], lam, summary["wavelength_err_nm"] if lam else None,
-             summary["amplitude_nm"], summary["amplitude_err_nm"]]
+    errors = {"wavelength_nm": summary["wavelength_err_nm"] if lam else None,
+              "amplitude_nm": summary["amplitude_err_nm"]}
+    if lam:
+        for key, value in (("wavelength_nm", lam), ("amplitude_nm", summary["amplitude_nm"])):
+            err = errors[key]
+            if value and (err is None or not math.isfinite(err) or err <= 0):
+                errors[key] = NO_ERROR_FLOOR[key] * value
+                text = (f"{key[:-3]}_err_nm of {where} ASSUMED {100 * NO_ERROR_FLOOR[key]:g} % of the value: the "
+                        f"measurement gives {'none' if err is None else 'zero'} (one line, or identical lines)")
+                notes.append(text)
+                sys.stderr.write(f"rippljax measure: note: {text}\n")
+    cells = [conditions["F_N_nN"], conditions["v_um_s"], lam, errors["wavelength_nm"],
+             summary["amplitude_nm"], errors["amplitude_nm"]]
     if with_force:
-        cells.append(conditions.get("lateral_force_max_nN"))
-    return ",".join(_fmt(c) for c in cells)
+        force = conditions.get("lateral_force_max_nN")
+        force_err = conditions.get("lateral_force_max_err_nN")
+        if force is not None and force_err is None and lam:  # a row without ripples is not fitted: no need
+            force_err = ASSUMED_FORCE_REL_ERR * force
+            notes.append(f"lateral_force_max_err_nN of {where} ASSUMED {100 * ASSUMED_FORCE_REL_ERR:g} % of "
+                         "lateral_force_max_nN (not given)")
+        cells += [force, force_err]
+    return "\n".join([f"# {n}" for n in notes] + [",".join(_fmt(c) for c in cells)])
 
 
 def _measure_file(args, path):
@@ -205,23 +252,42 @@ def _measure_one(args):
 
 
 def _read_conditions_table(path):
+    """{file name: conditions} from the sidecar table; InputError naming the table and its line otherwise."""
     try:
         with open(path, newline="", encoding="utf-8-sig") as f:
-            rows = [r for r in csv.reader(f) if r and not r[0].lstrip().startswith("#")]
+            reader = csv.reader(f)
+            rows = [(reader.line_num, r) for r in reader if r and "".join(r).strip()
+                    and not r[0].lstrip().startswith("#")]
     except OSError as error:
         raise InputError(f"{path}: cannot be read ({error.strerror or error})") from None
+    except (csv.Error, UnicodeDecodeError) as error:
+        raise InputError(f"{path}: not a readable CSV table ({error})") from None
     if not rows:
         raise InputError(f"{path}: is empty; expected a header file,F_N_nN,v_um_s")
-    header = [c.strip() for c in rows[0]]
+    header_line, header = rows[0][0], [c.strip() for c in rows[0][1]]
     missing = [c for c in ("file", "F_N_nN", "v_um_s") if c not in header]
     if missing:
-        raise InputError(f"{path}: header {','.join(header)!r} lacks {', '.join(missing)}")
-    table = {}
-    for number, row in enumerate(rows[1:], start=2):
+        raise InputError(f"{path}: line {header_line}: header {','.join(header)!r} lacks {', '.join(missing)}")
+    twice = sorted({c for c in header if header.count(c) > 1})
+    if twice:
+        raise InputError(f"{path}: line {header_line}: column {twice[0]!r} appears twice")
+    table, lines, assumed = {}, {}, []
+    for number, row in rows[1:]:
+        where = f"{path}: line {number}"
         if len(row) != len(header):
-            raise InputError(f"{path}: row {number}: {len(row)} cells, the header has {len(header)}")
+            raise InputError(f"{where}: {len(row)} cells, the header has {len(header)}")
         record = dict(zip(header, (c.strip() for c in row)))
-        table[record["file"]] = _checked_conditions(record, f"{path}: row {number}")
+        name = record["file"]
+        if not name:
+            raise InputError(f"{where}: the file cell is empty")
+        if name in table:
+            raise InputError(f"{where}: file {name!r} already has a row (line {lines[name]})")
+        table[name] = _checked_conditions(record, where)
+        lines[name] = number
+        if "lateral_force_max_nN" in table[name] and "lateral_force_max_err_nN" not in table[name]:
+            assumed.append(number)
+    if assumed:
+        _force_note(f"{path}: line{'s' if len(assumed) > 1 else ''} {', '.join(map(str, assumed))}")
     return table
 
 
