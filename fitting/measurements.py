@@ -235,12 +235,14 @@ def series_from_arrays(*, F_N_nN, v_um_s, wavelength_nm, wavelength_err_nm, ampl
 def write_series(path, series: Series, comments=(), *, force=False) -> None:
     """Write a series as a measurement CSV (``comments`` become ``#`` lines); refuses to overwrite without ``force``.
 
-    Values are written exactly (``repr``), so :func:`read_series` gives the same numbers back.
+    Values are written exactly (``repr``), so :func:`read_series` gives the same numbers back; the
+    lateral-force columns are written when any row has a value in them.
     """
     path = pathlib.Path(path)
     if path.exists() and not force:
         raise FileExistsError(f"{path}: exists; pass force=True to overwrite it")
-    names = list(REQUIRED) + (list(OPTIONAL) if series.has_lateral_force else [])
+    with_force = any(np.any(np.isfinite(getattr(series, c))) for c in OPTIONAL)
+    names = list(REQUIRED) + (list(OPTIONAL) if with_force else [])
     lines = [f"# {line}".rstrip() for c in comments for line in _lines(str(c))] + [",".join(names)]
     for r in range(series.n_rows):
         cells = []

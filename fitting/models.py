@@ -128,7 +128,7 @@ def canonical_fixes(fix, canonical) -> dict:
         except (TypeError, ValueError):
             raise ValueError(f"--fix: {name}: expected a number, got {value!r}") from None
         if full in out:
-            raise ValueError(f"--fix: {full} given twice: {given[full]} and {name}={value:g} "
+            raise ValueError(f"--fix: {full} given twice: {given[full]} and {name}={number:g} "
                              "(fix each parameter once)")
         out[full], given[full] = number, f"{name}={number:g}"
     return out

@@ -220,7 +220,10 @@ def test_cli_directory_to_one_csv(simulated, tmp_path, capsys):
     out = tmp_path / "series.csv"
     assert main(["measure", str(tmp_path), "--output", str(out)]) == 0
     table = [line for line in out.read_text().splitlines() if not line.startswith("#")]
-    assert table[0].endswith(",lateral_force_max_nN") and table[2].endswith(",350") and table[1].endswith(",")
+    # both lateral-force columns; the force without an error gets an ASSUMED 10 % (a '#' line says so)
+    assert table[0].endswith(",lateral_force_max_nN,lateral_force_max_err_nN")
+    assert table[2].endswith(",350,35") and table[1].endswith(",,")
+    assert "# lateral_force_max_err_nN of F530nN_v10ums.gwy ASSUMED 10 %" in out.read_text()
     # a file the table does not list
     afm.write_gwy(tmp_path / "extra.gwy", {"Height": image}, pixel, spacing)
     assert main(["measure", str(tmp_path), "--output", str(out), "--force"]) == 2

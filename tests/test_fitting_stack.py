@@ -1,0 +1,103 @@
+"""One fitting stack: fitting/ owns optimisers, uncertainty and identifiability, fit-profile uses them;
+rippljax.afm only reads, levels and measures (here: the phase-free line statistics), and fitting imports
+nothing of rippljax.afm or rippljax.cli."""
+
+import ast
+import pathlib
+
+import numpy as np
+import pytest
+
+import fitting
+import fitting.profile
+from fitting import uncertainty
+from fitting.optimisers import central_difference, levenberg_marquardt_host
+
+ROOT = pathlib.Path(__file__).resolve().parent.parent
+
+
+def imported_modules(path):
+    tree = ast.parse(path.read_text())
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Import):
+            yield from (a.name for a in node.names)
+        elif isinstance(node, ast.ImportFrom) and node.level == 0:
+            yield node.module or ""
+
+
+def test_fitting_imports_nothing_of_afm_or_cli():
+    for path in sorted((ROOT / "fitting").glob("*.py")):
+        for name in imported_modules(path):
+            assert not name.startswith(("rippljax.afm", "rippljax.cli")), (path.name, name)
+
+
+def test_afm_keeps_only_the_measured_statistics():
+    afm = pytest.importorskip("rippljax.afm")
+    source = (ROOT / "rippljax" / "afm" / "_fit_profile.py").read_text()
+    for word in ("svd", "linalg.solve", "jacobian", "covariance", "simulate"):
+        assert word not in source, word  # no optimiser, no identifiability rule, no model here
+    assert afm.ProfileFit is fitting.profile.ProfileFit
+    assert afm.fit_profile.__module__ == "rippljax.afm._fit_profile"
+
+
+def test_one_identifiability_rule_for_ad_and_fd_jacobians():
+    # two columns along the same direction: (ln N0, ln k) enter only through their difference
+    J = np.array([[1.0, -1.0, 0.3], [2.0, -2.0, 0.1], [0.5, -0.5, 1.0], [0.1, -0.1, 0.2]])
+    for rtol in (uncertainty.rtol_for(np.float64), uncertainty.RTOL_FINITE_DIFFERENCE):
+        a = uncertainty.analyse_jacobian(J, rtol)
+        assert a.identifiable.tolist() == [False, False, True] and a.rank == 2
+        value, err, ok = uncertainty.derived_from_gradient(1.0, np.array([1.0, -1.0, 0.0]), a)  # the ratio
+        assert ok and err > 0
+        assert uncertainty.derived_from_gradient(1.0, np.array([1.0, 0.0, 0.0]), a)[2] is False
+    # a finite-difference Jacobian's rounding (1e-9 relative) is no direction of the data
+    noisy = J + 1e-9 * np.random.default_rng(0).standard_normal(J.shape)
+    assert uncertainty.analyse_jacobian(noisy, uncertainty.RTOL_FINITE_DIFFERENCE).rank == 2
+
+
+def test_gauss_newton_decrease_is_zero_at_a_stationary_point_only():
+    J = np.array([[1.0, 0.0], [0.0, 2.0], [1.0, 1.0]])
+    r_opt = np.array([1.0, 1.0, -1.0]) - J @ np.linalg.lstsq(J, np.array([1.0, 1.0, -1.0]), rcond=None)[0]
+    assert uncertainty.gauss_newton_decrease(J, r_opt, 1e-12) == pytest.approx(0.0, abs=1e-20)
+    assert uncertainty.gauss_newton_decrease(J, np.array([1.0, 1.0, -1.0]), 1e-12) > 0.1
+    assert not uncertainty.converged(float("inf"))
+
+
+def test_host_levenberg_marquardt_on_a_finite_difference_jacobian():
+    """The loop fit-profile runs, on a small nonlinear least-squares problem with a known optimum."""
+    t = np.linspace(0.0, 1.0, 20)
+    y = 2.0 * np.exp(-1.5 * t)
+
+    def batch(X):
+        F = np.exp(X[:, :1]) * np.exp(-np.exp(X[:, 1:2]) * t[None, :])
+        return F, np.zeros(len(X))
+
+    def evaluate(x):
+        F, aux, J = central_difference(batch, x, 1e-4)
+        return (F - y) / 0.01, J / 0.01, aux
+
+    result = levenberg_marquardt_host(evaluate, np.log([1.0, 1.0]), max_iter=50, chi2_atol=1e-12)
+    assert result.converged and result.decrease < 1e-6
+    assert np.exp(result.x) == pytest.approx([2.0, 1.5], rel=1e-5)
+
+
+def test_fit_profile_reports_convergence_on_a_small_synthetic_image():
+    """SYNTHETIC: 12 lines of a 4 µm simulated line (Γ = 0.8), 0.1 nm noise; k and σ fixed."""
+    import rippljax as rj
+
+    afm = pytest.importorskip("rippljax.afm")
+    truth = dict(N_nm_s=130.0, N0_J_s=0.8e-12)
+    sim = rj.simulate(rj.make_scene(length_um=4.0, **truth))
+    image, pixel, spacing = afm.image_from_line(
+        np.asarray(sim.x_nm, float), np.asarray(sim.height_nm, float), length_nm=4000.0, n_pixels=256,
+        n_lines=12, shift_nm=200.0, noise_nm=0.1, seed=5)
+    m = afm.measure_image(afm.make_topography("small.npy", image, pixel, line_spacing_nm=spacing))
+    result = afm.fit_profile(m, v_um_s=10.0, fix={"k": 2.0, "sigma": 50.0})
+    out = result.to_json()
+    assert out["converged"] is True and out["convergence"]["predicted_chi2_decrease"] <= 1e-2
+    assert out["N_nm_s"]["value"] == pytest.approx(truth["N_nm_s"], rel=0.03)
+    assert out["N0_J_s"]["value"] == pytest.approx(truth["N0_J_s"], rel=0.01)
+    # the same through fitting directly, on the statistics as plain arrays
+    data = afm._fit_profile.profile_data(m, 1)
+    assert isinstance(data, fitting.profile.ProfileData) and data.stats.shape == (data.n_lines, 26)
+    again = fitting.profile.fit_profile_data(data, v_um_s=10.0, fix={"k_N_m": 2.0, "sigma_nm": 50.0})
+    assert again.values["N_nm_s"] == pytest.approx(result.values["N_nm_s"], rel=1e-9)
