@@ -7,13 +7,17 @@
 
 Predictions come from the simulator's master curves (``rippljax.master_curves``);
 ``simulate_series`` runs a whole series through the simulator itself (one vmap).
-See docs/sections/fitting.md.
+``fit_profile_data`` fits the simulator itself to phase-free statistics of
+measured lines (``rippljax fit-profile``; ``rippljax.afm`` computes the
+statistics). Optimisers, uncertainty, identifiability and the convergence test
+live here, one rule for both fits. See docs/sections/fitting.md.
 """
 
 from .fit_series import FitResult, fit
 from .measurements import COLUMNS, REQUIRED, MeasurementError, Series, parse_series, read_series, series_from_arrays, write_series
 from .models import LoadSeries, OneLoad, model_for
-from .optimisers import METHODS, adam, lbfgs, levenberg_marquardt, optimistix_lm
+from .optimisers import METHODS, adam, lbfgs, levenberg_marquardt, levenberg_marquardt_host, optimistix_lm
+from .profile import ProfileData, ProfileFit, fit_profile_data
 from .simulator import simulate_series, simulator_check
 
 __all__ = [
@@ -23,12 +27,16 @@ __all__ = [
     "METHODS",
     "MeasurementError",
     "OneLoad",
+    "ProfileData",
+    "ProfileFit",
     "REQUIRED",
     "Series",
     "adam",
     "fit",
+    "fit_profile_data",
     "lbfgs",
     "levenberg_marquardt",
+    "levenberg_marquardt_host",
     "model_for",
     "optimistix_lm",
     "parse_series",

@@ -33,6 +33,8 @@ import jax.numpy as jnp
 import numpy as np
 import optax
 
+from .uncertainty import RTOL_FINITE_DIFFERENCE, converged, gauss_newton_decrease, rtol_for
+
 
 class OptimiseResult(NamedTuple):
     z: np.ndarray  # (starts, params)
@@ -138,7 +140,7 @@ def _converged_at(history, rtol=1e-6):
     return last_bad + 2
 
 
-@functools.partial(jax.jit, static_argnames=("steps", "learning_rate"))
+@functools.partial(jax.jit, static_argnames=("steps",))
 def _adam_batch(problem, z0, steps, learning_rate):
     opt = optax.adam(optax.cosine_decay_schedule(learning_rate, steps, alpha=1e-3))
     chi2 = problem.chi2_z
@@ -157,11 +159,17 @@ def _adam_batch(problem, z0, steps, learning_rate):
 
 
 def adam(problem, z0, *, steps=3000, learning_rate=0.1, progress=False) -> OptimiseResult:
-    """``optax.adam`` (cosine-decayed learning rate) on χ²(z) for a fixed number of steps from each row of ``z0``."""
-    z, c, history = _adam_batch(problem, jnp.asarray(z0), steps, learning_rate)
+    """``optax.adam`` (cosine-decayed learning rate) on χ²(z) from each row of ``z0``: ``steps`` steps on the
+    soft onset hinge (``problem.soft()``), then ``steps`` more on the problem's own at a tenth of the rate.
+
+    The stiff hinge's gradients across the onset would otherwise fill Adam's second moments early and
+    stall it (the load series: χ² 32 against 9.3).
+    """
+    z, _, _ = _adam_batch(problem.soft(), jnp.asarray(z0), steps, jnp.asarray(learning_rate))
+    z, c, history = _adam_batch(problem, z, steps, jnp.asarray(0.1 * learning_rate))
     history = np.asarray(history).T
-    _report(progress, f"fit: Adam {steps} steps: best chi2 = {float(jnp.min(c)):.6g}")
-    return OptimiseResult(np.asarray(z), np.asarray(c), _converged_at(history), "adam")
+    _report(progress, f"fit: Adam {2 * steps} steps: best chi2 = {float(jnp.min(c)):.6g}")
+    return OptimiseResult(np.asarray(z), np.asarray(c), steps + _converged_at(history), "adam")
 
 
 @functools.partial(jax.jit, static_argnames=("steps",))
@@ -221,8 +229,6 @@ def _residuals_and_jacobian(problem, z):
 
 def convergence(problem, z) -> Convergence:
     """The Gauss-Newton convergence test (:func:`fitting.uncertainty.gauss_newton_decrease`) at every start."""
-    from .uncertainty import converged, gauss_newton_decrease, rtol_for
-
     z = jnp.atleast_2d(jnp.asarray(z))
     r, J = (np.asarray(x, float) for x in _residuals_and_jacobian(problem, z))
     rtol = rtol_for(z.dtype)
@@ -269,8 +275,6 @@ def levenberg_marquardt_host(evaluate, x0, *, max_iter=15, mu=1e-3, max_step=0.5
     Gauss-Newton convergence test at the result (``rtol``: the Jacobian's accuracy, default
     :data:`fitting.uncertainty.RTOL_FINITE_DIFFERENCE`).
     """
-    from .uncertainty import RTOL_FINITE_DIFFERENCE, converged, gauss_newton_decrease
-
     rtol = RTOL_FINITE_DIFFERENCE if rtol is None else rtol
 
     def chi2_of(r):

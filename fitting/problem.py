@@ -29,10 +29,12 @@ from rippljax.master import MasterCurves
 ONSET_EPS = 5e-4
 ONSET_TAU = 1e-3
 ONSET_MARGIN = 1e-3
+#: the soft hinge first-order optimisers start on (then they continue on the stiff one): ε, τ, m
+SOFT_ONSET = (2e-3, 1e-2, 0.0)
 
 
-def _hinge(x):
-    return ONSET_EPS * jax.nn.softplus((x + ONSET_MARGIN) / ONSET_EPS)
+def _hinge(x, eps, margin):
+    return eps * jax.nn.softplus((x + margin) / eps)
 
 
 class Problem(eqx.Module):
@@ -48,12 +50,17 @@ class Problem(eqx.Module):
     fixed_log: dict
     log_lo: jax.Array
     log_hi: jax.Array
+    onset: jax.Array  # (ε, τ, m) of the hinge: data, not static, so a softer hinge reuses the compilation
     free: tuple = eqx.field(static=True)
     model: object = eqx.field(static=True)
 
     @property
     def n_rows(self):
         return self.F_N_nN.shape[0]
+
+    def soft(self):
+        """The same problem with the soft onset hinge :data:`SOFT_ONSET` (a start for first-order optimisers)."""
+        return eqx.tree_at(lambda p: p.onset, self, jnp.asarray(SOFT_ONSET, self.onset.dtype))
 
     # -- parameters ---------------------------------------------------------
     def params(self, logp):
@@ -86,7 +93,8 @@ class Problem(eqx.Module):
         """All residuals: 3n data entries (zero where not measured), then n onset penalties."""
         r, Gamma = self.data_residuals(logp)
         x = (Gamma - self.curves.Gamma_c) / self.curves.Gamma_c
-        penalty = jnp.where(self.rippled, _hinge(-x), _hinge(x)) / ONSET_TAU
+        eps, tau, margin = self.onset[0], self.onset[1], self.onset[2]
+        penalty = jnp.where(self.rippled, _hinge(-x, eps, margin), _hinge(x, eps, margin)) / tau
         return jnp.concatenate([r, penalty])
 
     def residuals_z(self, z):
@@ -126,6 +134,7 @@ def make_problem(series, model, curves: MasterCurves, fixed: dict, bounds: dict)
         fixed_log={n: jnp.asarray(np.log(v)) for n, v in fixed.items()},
         log_lo=jnp.asarray(lo),
         log_hi=jnp.asarray(hi),
+        onset=jnp.asarray([ONSET_EPS, ONSET_TAU, ONSET_MARGIN], dtype=jnp.asarray(lo).dtype),
         free=free,
         model=model,
     )
