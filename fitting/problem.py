@@ -2,12 +2,18 @@
 
 Predictions come from the master curves (``rippljax.master_curves``): each row's
 Γ = N0/(kσv) gives λ = σ·f(Γ), A = (Nσ/v)·g(Γ), F_L,max = kσ·p(Γ). Residuals are
-(model − data)/error for every measured value. The onset enters as a smooth
-hinge on Γ − Γ_c: a row without ripples costs ``hinge((Γ − Γ_c)/Γ_c)/τ`` and a
-rippled row ``hinge((Γ_c − Γ)/Γ_c)/τ``, with hinge(x) = ε·softplus(x/ε),
-ε = 0.002, τ = 0.01 (a model 1 % on the wrong side of the onset costs about
-one error bar). The penalties are ≈ 0 wherever the data and the model agree
-on the regime, and are not counted as data in χ²/dof.
+(model − data)/error for every measured value of a rippled row.
+
+The onset is an inequality: a row without ripples (a censored observation) must
+have Γ < Γ_c, a rippled row Γ > Γ_c. It enters as a stiff smooth hinge on
+x = (Γ − Γ_c)/Γ_c: a row without ripples costs ``hinge(x)/τ``, a rippled row
+``hinge(−x)/τ``, hinge(x) = ε·softplus((x + m)/ε) with ε = 5e-4, τ = 1e-3 and a
+margin m = 1e-3: a model on the wrong side of the onset by 0.1 % of Γ_c costs
+about 2 error bars, and the penalty's pull at the onset itself outweighs
+several error bars of any data, so a fit that can keep a row on its side does
+(it then sits about 0.1 % inside). The penalties are ≈ 0 wherever the data and
+the model agree on the regime away from the onset, and are not counted as data
+in χ²/dof or in the errors (:mod:`fitting.fit_series`).
 """
 
 from __future__ import annotations
@@ -19,12 +25,16 @@ import numpy as np
 
 from rippljax.master import MasterCurves
 
-ONSET_EPS = 0.002
-ONSET_TAU = 0.01
+#: width ε, scale τ and margin m of the onset hinge (relative to Γ_c)
+ONSET_EPS = 5e-4
+ONSET_TAU = 1e-3
+ONSET_MARGIN = 1e-3
+#: the soft hinge first-order optimisers start on (then they continue on the stiff one): ε, τ, m
+SOFT_ONSET = (2e-3, 1e-2, 0.0)
 
 
-def _hinge(x):
-    return ONSET_EPS * jax.nn.softplus(x / ONSET_EPS)
+def _hinge(x, eps, margin):
+    return eps * jax.nn.softplus((x + margin) / eps)
 
 
 class Problem(eqx.Module):
@@ -40,12 +50,17 @@ class Problem(eqx.Module):
     fixed_log: dict
     log_lo: jax.Array
     log_hi: jax.Array
+    onset: jax.Array  # (ε, τ, m) of the hinge: data, not static, so a softer hinge reuses the compilation
     free: tuple = eqx.field(static=True)
     model: object = eqx.field(static=True)
 
     @property
     def n_rows(self):
         return self.F_N_nN.shape[0]
+
+    def soft(self):
+        """The same problem with the soft onset hinge :data:`SOFT_ONSET` (a start for first-order optimisers)."""
+        return eqx.tree_at(lambda p: p.onset, self, jnp.asarray(SOFT_ONSET, self.onset.dtype))
 
     # -- parameters ---------------------------------------------------------
     def params(self, logp):
@@ -78,7 +93,8 @@ class Problem(eqx.Module):
         """All residuals: 3n data entries (zero where not measured), then n onset penalties."""
         r, Gamma = self.data_residuals(logp)
         x = (Gamma - self.curves.Gamma_c) / self.curves.Gamma_c
-        penalty = jnp.where(self.rippled, _hinge(-x), _hinge(x)) / ONSET_TAU
+        eps, tau, margin = self.onset[0], self.onset[1], self.onset[2]
+        penalty = jnp.where(self.rippled, _hinge(-x, eps, margin), _hinge(x, eps, margin)) / tau
         return jnp.concatenate([r, penalty])
 
     def residuals_z(self, z):
@@ -118,6 +134,7 @@ def make_problem(series, model, curves: MasterCurves, fixed: dict, bounds: dict)
         fixed_log={n: jnp.asarray(np.log(v)) for n, v in fixed.items()},
         log_lo=jnp.asarray(lo),
         log_hi=jnp.asarray(hi),
+        onset=jnp.asarray([ONSET_EPS, ONSET_TAU, ONSET_MARGIN], dtype=jnp.asarray(lo).dtype),
         free=free,
         model=model,
     )
