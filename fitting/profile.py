@@ -43,7 +43,15 @@ from __future__ import annotations
 import dataclasses
 import math
 
+import jax
+import jax.numpy as jnp
 import numpy as np
+from jax.scipy.special import ndtr
+
+import rippljax as rj
+from rippljax.batch import run_lines
+from rippljax.model import groups
+from rippljax.solvers.field import grid_origin, grid_spacing
 
 from .models import canonical_fixes
 from .optimisers import central_difference, levenberg_marquardt_host
@@ -114,19 +122,32 @@ class ProfileData:
 
 
 # --------------------------------------------------------------------------- the model
-def _one_stats(logp, base, xs, project, xw, levels, noise, solver, layout):
-    """Statistics of one parameter set ln(N, N0, k, σ): [smooth λ, CDF at the levels], and the hard A."""
-    import jax.numpy as jnp
-
-    import rippljax as rj
-
-    N, N0, k, sigma = (jnp.exp(logp[i]) for i in range(4))
-    scene = base.replace(N_nm_s=N, N0_J_s=N0, k_N_m=k, sigma_nm=sigma)
-    sim = rj.simulate(scene, solver, layout=layout)
+def dimensionless_profile(scene, solver, layout):
+    """Per-line program of the batch driver: Ŵ = h/(Nσ/v) on the grid, smooth λ/σ, hard A/(Nσ/v)."""
+    sim = rj.simulate(scene, solver, layout=layout, throw=False)
     obs = rj.observables(sim)
-    h = project @ jnp.interp(xs, sim.x_nm, sim.height_nm)  # levelled over the steady part like the measured lines
-    h = jnp.interp(xw, xs, h)  # over the whole-period window
-    return jnp.concatenate([obs.smooth_wavelength_nm[None], noisy_cdf(h, levels, noise)]), obs.amplitude_nm
+    height = scene.height_scale_nm
+    out = {"W": sim.height_nm / height, "smooth_wavelength_over_sigma": obs.smooth_wavelength_nm / scene.sigma_nm,
+           "amplitude_scaled": obs.amplitude_nm / height}
+    return out, sim.complete
+
+
+@jax.jit
+def _statistics(W, lam_over_sigma, amp_scaled, L_over_sigma, sigma, height, xs, project, xw, levels, noise):
+    """The phase-free statistics of simulated lines: [smooth λ, CDF at the levels] (nm), and the hard A (nm).
+
+    W: Ŵ of each line on its grid of ``W.shape[1]`` nodes over L/σ and the margins
+    (the layout's; it stretches with each line's L/σ).
+    """
+    n_nodes = W.shape[1]
+
+    def one(W, lam, amp, L, sigma, height):
+        x_nm = sigma * (grid_origin(W.dtype) + jnp.arange(n_nodes) * grid_spacing(L, n_nodes))
+        h = project @ jnp.interp(xs, x_nm, height * W)  # levelled over the steady part like the measured lines
+        h = jnp.interp(xw, xs, h)  # over the whole-period window
+        return jnp.concatenate([(sigma * lam)[None], noisy_cdf(h, levels, noise)]), height * amp
+
+    return jax.vmap(one)(W, lam_over_sigma, amp_scaled, L_over_sigma, sigma, height)
 
 
 def noisy_cdf(h, levels, noise_nm):
@@ -137,53 +158,27 @@ def noisy_cdf(h, levels, noise_nm):
     (A floor of 1 % of the span, about the pixel noise of the bump images, biased their fitted N by
     several per cent: it must stay below the noise.)
     """
-    import jax.numpy as jnp
-    from jax.scipy.special import ndtr
-
     s = jnp.sqrt(noise_nm**2 + (NOISE_FLOOR * (levels[-1] - levels[0])) ** 2)
     return jnp.mean(ndtr((levels[:, None] - h[None, :]) / s), axis=1)
 
 
-def _make_batch():
-    import functools
-
-    import jax
-
-    @functools.partial(jax.jit, static_argnames=("solver", "layout"))
-    def batch(logp, base, xs, project, xw, levels, noise, *, solver, layout):
-        return jax.vmap(lambda x: _one_stats(x, base, xs, project, xw, levels, noise, solver, layout))(logp)
-
-    return batch
-
-
-class _Lazy:
-    fn = None
-
-    def __call__(self, *args, **kwargs):
-        if self.fn is None:
-            self.fn = _make_batch()
-        return self.fn(*args, **kwargs)
-
-
-#: one jitted, vmapped function: compiled once per (batch size, layout, solver) and reused across fits
-_batch_stats = _Lazy()
-
-
 class Model:
-    """Model statistics (λ, height CDF) of parameter sets, one ``vmap`` per batch."""
+    """Model statistics (λ, height CDF) of parameter sets, through the batch driver.
+
+    Every parameter set is a line of :func:`rippljax.batch.run_lines` (sets that
+    share Γ and L/σ share it); the lines share one layout, sized for the smallest
+    σ seen at the start, so the finite-difference stencils over σ compile once.
+    :meth:`observables` gives λ and A at one parameter set the way every other
+    entry point does (its own layout).
+    """
 
     def __init__(self, data: ProfileData, v_um_s: float, pileup: str, sigma_min_nm: float, solver=None,
                  batch: int = 5):
-        import jax.numpy as jnp
-
-        import rippljax as rj
-
         self.v_um_s, self.pileup = float(v_um_s), pileup
         self.batch, self.calls = int(batch), 0
         self.solver = rj.SmoothTracker() if solver is None else solver
         L = data.line_length_nm
         self.length_nm = L
-        # one layout for every parameter set: sized for the smallest σ seen at the start (finest steps)
         self.layout = rj.layout_for(L / sigma_min_nm, self.solver)
         lo, hi = data.trim * L, (1.0 - data.trim) * L
         xs = np.linspace(lo, hi, MODEL_POINTS)
@@ -196,30 +191,38 @@ class Model:
                        jnp.asarray(data.noise_nm))
         self.xs = xs
 
-    def stats(self, logp_full: np.ndarray):
-        """(batch, 4) ln(N, N0, k, σ) → (stats (batch, 1+Q), hard amplitude (batch,)).
+    def _keys(self, logp_full):
+        N, N0, k, sigma = (np.exp(logp_full[:, i]) for i in range(4))
+        return N, sigma, groups.gamma(N0, k, sigma, self.v_um_s), groups.length_over_sigma(self.length_nm * 1e-3, sigma)
 
-        Batches are padded to a multiple of ``self.batch`` so that one compilation serves every call.
-        """
+    def stats(self, logp_full: np.ndarray):
+        """(batch, 4) ln(N, N0, k, σ) → (stats (batch, 1+Q), hard amplitude (batch,))."""
         x = np.atleast_2d(np.asarray(logp_full, float))
-        n = x.shape[0]
-        size = self.batch * max(1, math.ceil(n / self.batch))
-        pad = np.concatenate([x, np.repeat(x[-1:], size - n, axis=0)])
-        outs, amps = [], []
-        for i in range(0, size, self.batch):
-            out, amp = _batch_stats(pad[i:i + self.batch].astype(np.float32), self.base, *self.consts,
-                                    solver=self.solver, layout=self.layout)
-            outs.append(np.asarray(out, float))
-            amps.append(np.asarray(amp, float))
+        N, sigma, Gamma, L_over_sigma = self._keys(x)
+        lines = run_lines(self.base, Gamma, L_over_sigma, program=dimensionless_profile, solver=self.solver,
+                          layout=self.layout, chunk_size=self.batch, progress=False, label="fit-profile")
+        dtype = jnp.result_type(float)
+        height = groups.height_scale_nm(N, sigma, self.v_um_s)
+        S, amp = _statistics(*(jnp.asarray(a, dtype) for a in (
+            lines["W"], lines["smooth_wavelength_over_sigma"], lines["amplitude_scaled"], L_over_sigma, sigma,
+            height)), *self.consts)
         self.calls += 1
-        return np.concatenate(outs)[:n], np.concatenate(amps)[:n]
+        return np.asarray(S, float), np.asarray(amp, float)
+
+    def observables(self, p: dict) -> dict:
+        """λ (nm; NaN without ripples), smooth λ and A (nm) at parameters ``p``, as every entry point gives them."""
+        logp = np.log([[float(p[n]) for n in PARAMETERS]])
+        N, sigma, Gamma, L_over_sigma = self._keys(logp)
+        out = run_lines(self.base, Gamma, L_over_sigma, solver=self.solver, progress=False, label="fit-profile")
+        height = groups.height_scale_nm(N, sigma, self.v_um_s)
+        lam = np.where(out["rippled"], out["wavelength_over_sigma"] * sigma, np.nan)
+        return {"wavelength_nm": float(lam[0]), "smooth_wavelength_nm": float(out["smooth_wavelength_over_sigma"][0] * sigma[0]),
+                "amplitude_nm": float(out["amplitude_scaled"][0] * height[0])}
 
     def profile(self, p: dict):
         """(x_nm, height_nm) of the simulated line at parameters ``p``."""
-        import rippljax as rj
-
         scene = self.base.replace(**{n: float(p[n]) for n in PARAMETERS})
-        sim = rj.simulate(scene, self.solver, layout=self.layout)
+        sim = rj.simulate(scene, self.solver)
         return np.asarray(sim.x_nm, float), np.asarray(sim.height_nm, float)
 
 
@@ -233,6 +236,7 @@ class ProfileFit:
     data: ProfileData
     model_stats: np.ndarray
     model_amplitude_nm: float
+    model_observables: dict
     chi2: float
     dof: int
     iterations: int
@@ -266,7 +270,8 @@ class ProfileFit:
             "amplitude_nm": d.amplitude_nm, "n_lines_used": d.n_lines, "pixel_noise_nm": d.noise_nm,
             "line_length_nm": d.line_length_nm, "pixel_nm": d.pixel_nm,
         }
-        out["model"] = {"wavelength_nm": float(self.model_stats[0]), "amplitude_nm": self.model_amplitude_nm}
+        # the model's λ and A at the optimum, as rj.simulate and every command give them for that scene
+        out["model"] = {k: num(v) for k, v in self.model_observables.items()}
         out["height_distribution"] = {"height_nm": [float(x) for x in d.levels_nm],
                                       "cdf_measured": [float(x) for x in d.mean[1:]],
                                       "cdf_model": [float(x) for x in self.model_stats[1:]],
@@ -361,15 +366,11 @@ def fit_profile_data(data: ProfileData, *, v_um_s: float, fix: dict | None = Non
     float64 (``jax.enable_x64`` inside; the global setting is left alone), so the FD Jacobian is clear
     of rounding. ValueError (naming the parameter) for bad input.
     """
-    import jax
-
     with jax.enable_x64(True):
         return _fit(data, v_um_s, fix, pileup, max_iter, solver, source)
 
 
 def _fit(data, v_um_s, fix, pileup, max_iter, solver, source):
-    import rippljax as rj
-
     fixed = canonical_fixes(fix, canonical)
     for n, x in fixed.items():
         if not (math.isfinite(x) and x > 0):
@@ -486,7 +487,8 @@ def _fit(data, v_um_s, fix, pileup, max_iter, solver, source):
         "stop": lm.stop,
     }
     return ProfileFit(values=values, errors=errors, fixed=fixed, identifiable=identifiable, derived=derived,
-                      data=data, model_stats=S, model_amplitude_nm=float(amp), chi2=chi, dof=dof,
+                      data=data, model_stats=S, model_amplitude_nm=float(amp),
+                      model_observables=model.observables(p), chi2=chi, dof=dof,
                       iterations=lm.iterations, start=start, jacobian_check=jac_check, error_basis=basis, v_um_s=v,
                       pileup=pileup, source=source, model=model, free=free,
                       raw_values={k_: float(x) for k_, x in p.items()}, converged=lm.converged,

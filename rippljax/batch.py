@@ -72,14 +72,17 @@ def dimensionless_observables(scene: Scene, solver, layout):
     return out, sim.complete
 
 
-@functools.partial(jax.jit, static_argnames=("program", "layout"))
-def _run_chunk(base: Scene, keys, n0_per_gamma, tau_per_key, program, solver, layout):
+@functools.partial(jax.jit, static_argnames=("program", "layout", "lane_length"))
+def _run_chunk(base: Scene, keys, n0_per_gamma, tau_per_key, program, solver, layout, lane_length):
     # module-level and jitted on (program, layout) and the solver's structure, so repeated
-    # batches reuse the compile; the batch's sharding follows the input's (placed by the caller)
+    # batches reuse the compile; the batch's sharding follows the input's (placed by the caller).
+    # keys: Γ, L/σ[, vτ/σ] per lane; the lane's L/σ is used only when the lanes share one layout.
     def one(key):
         changes = {"N0_J_s": key[0] * n0_per_gamma}
+        if lane_length:
+            changes["length_um"] = key[1] * base.sigma_nm * 1e-3
         if tau_per_key is not None:
-            changes["indentation_tau_s"] = key[1] * tau_per_key
+            changes["indentation_tau_s"] = key[2] * tau_per_key
         return program(base.replace(**changes), solver, layout)
 
     return jax.vmap(one)(keys)
@@ -88,8 +91,10 @@ def _run_chunk(base: Scene, keys, n0_per_gamma, tau_per_key, program, solver, la
 class _ChunkRunner:
     """One vmapped program for a given (L/σ, chunk size), its batch sharded over a device mesh."""
 
-    def __init__(self, scene: Scene, solver, L_over_sigma: float, chunk: int, mesh: Mesh, program):
-        self.layout = layout_for(L_over_sigma, solver)
+    def __init__(self, scene: Scene, solver, L_over_sigma: float, chunk: int, mesh: Mesh, program, layout=None):
+        # one layout per line length, unless the caller fixes one for every length (the grid stretches)
+        self.lane_length = layout is not None
+        self.layout = layout_for(L_over_sigma, solver) if layout is None else layout
         self.sharding = NamedSharding(mesh, PartitionSpec("batch"))
         self.chunk = chunk
         self.solver = solver
@@ -103,10 +108,11 @@ class _ChunkRunner:
         self.tau_per_key = None if scene.indentation_tau_s is None else 1.0 / groups.tau_over_transit(1.0, v, sigma)
 
     def fn(self, x):
-        return _run_chunk(self.base, x, self.n0_per_gamma, self.tau_per_key, self.program, self.solver, self.layout)
+        return _run_chunk(self.base, x, self.n0_per_gamma, self.tau_per_key, self.program, self.solver, self.layout,
+                          self.lane_length)
 
     def __call__(self, keys: np.ndarray) -> dict:
-        """Run the lines of ``keys`` (rows: Γ, and vτ/σ with a viscoplastic rate)."""
+        """Run the lines of ``keys`` (rows: Γ, L/σ, and vτ/σ with a viscoplastic rate)."""
         Gamma = keys[:, 0]
         n = Gamma.size
         padded = np.concatenate([keys, np.repeat(keys[-1:], self.chunk - n, axis=0)]) if n < self.chunk else keys
@@ -148,6 +154,7 @@ def run_lines(
     tau_over_transit: np.ndarray | None = None,
     program: Callable = dimensionless_observables,
     solver=None,
+    layout=None,
     chunk_size: int = 64,
     devices=None,
     progress: bool | Callable[[int], None] | None = None,
@@ -164,6 +171,10 @@ def run_lines(
         program: ``program(scene, solver, layout) -> (pytree, complete)`` for one
             line (traced, ``vmap``-ed); default :func:`dimensionless_observables`.
         solver: the tip solver (default :class:`~rippljax.SmoothTracker`).
+        layout: one layout for every line (its grid stretches with each line's
+            L/σ, as under ``jax.grad``), for callers that vary σ a little and must
+            not compile per length (a fit's finite differences); default: each
+            distinct L/σ gets its own, as :func:`rippljax.simulate` does.
         chunk_size: lines per compiled batch (bounds memory); devices: the devices
             to shard each batch over (default all local ones; under
             ``jax.distributed`` pass ``jax.devices()``); progress: print progress
@@ -206,14 +217,16 @@ def run_lines(
 
     parts, rows_of = [], []
     done = 0
-    for L in np.unique(unique[:, 1]):
-        rows = np.nonzero(unique[:, 1] == L)[0]
+    groups_by_length = [None] if layout is not None else np.unique(unique[:, 1])
+    for L in groups_by_length:
+        rows = np.arange(total) if L is None else np.nonzero(unique[:, 1] == L)[0]
         chunk = min(chunk_size, len(rows))
         chunk = n_devices * math.ceil(chunk / n_devices)  # each device gets an equal share
-        runner = _ChunkRunner(scene, solver, float(L), chunk, mesh, program)
+        runner = _ChunkRunner(scene, solver, float(unique[rows[0], 1] if L is None else L), chunk, mesh, program,
+                              layout)
         for start in range(0, len(rows), chunk):
             part = rows[start:start + chunk]
-            parts.append(runner(np.delete(unique[part], 1, axis=1)))
+            parts.append(runner(unique[part]))
             rows_of.append(part)
             done += len(part)
             report(done)

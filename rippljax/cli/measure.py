@@ -387,9 +387,13 @@ def _fit_profile(args):
             text = f"{item['value']:.6g} ± {item['err']:.2g}" if item["err"] is not None else f"{item['value']:.6g}"
         print(f"  {name:10s} {text}")
     print(f"  measured: lambda = {out['measured']['wavelength_nm']:.2f} nm, A = {out['measured']['amplitude_nm']:.4f} nm;"
-          f" model: lambda = {out['model']['wavelength_nm']:.2f} nm, A = {out['model']['amplitude_nm']:.4f} nm;"
+          f" model: lambda = {_nm(out['model']['wavelength_nm'], 2)}, A = {_nm(out['model']['amplitude_nm'], 4)};"
           f" chi2/dof = {out['chi2']:.4g}/{out['dof']}")
     return 0
+
+
+def _nm(value, digits):
+    return "none (no ripples)" if value is None else f"{value:.{digits}f} nm"
 
 
 def run(args: argparse.Namespace) -> int:
