@@ -12,7 +12,6 @@ import dataclasses
 import math
 
 import equinox as eqx
-import jax.numpy as jnp
 
 from .kernel import alpha_1d, alpha_3d
 
@@ -144,9 +143,33 @@ def figure_3(panel: str = "a", **overrides) -> Scene:
     return make_scene(**params)
 
 
+#: Accepted range of each parameter, in its unit (far outside any AFM experiment; inside,
+#: every quantity the solver forms stays well within float32: σ 5-500 nm, v 0.1-100 µm/s,
+#: k 0.05-50 N/m and N to 1e4 nm/s are tested). Outside them float32 under- or overflows
+#: and observables come out NaN or wrong (σ = 1e-20 nm: NaN amplitude; N = 1e-30 nm/s: a
+#: smooth amplitude of 1e-15 nm where 1e-32 was due).
+PARAMETER_RANGES = {
+    "sigma_nm": (1e-2, 1e6),
+    "k_N_m": (1e-6, 1e6),
+    "v_um_s": (1e-6, 1e6),
+    "N_nm_s": (0.0, 1e9),
+    "N0_J_s": (0.0, 1.0),
+}
+#: Γ = N0/(kσv) up to this (Γ above ≈ 2 is permanent stick; tested to 1e30 in float32).
+MAX_GAMMA = 1e12
+#: The height scale Nσ/v (nm) of a line with N > 0: heights are this times W/Γ = O(1).
+HEIGHT_SCALE_NM = (1e-9, 1e9)
+#: The pile-up factor α: 1/2 (1D) conserves volume, eq. (4) gives 0.198 (3D).
+ALPHA_RANGE = (0.0, 1.0)
+
+
 def validate_scene(scene: Scene) -> None:
     """Raise ValueError naming the first parameter that is not physical.
 
+    Finite, positive (σ, k, v, length) or non-negative (N, N0), inside
+    :data:`PARAMETER_RANGES`, Γ at most :data:`MAX_GAMMA`, the height scale
+    Nσ/v inside :data:`HEIGHT_SCALE_NM`, α in [0, 1). The line's size (L/σ at
+    the solver's steps) is checked by :func:`rippljax.model.limits.layout_checked`.
     Works on concrete values only (call it before tracing).
     """
     checks = [
@@ -157,14 +180,29 @@ def validate_scene(scene: Scene) -> None:
         ("N_nm_s", False),
         ("N0_J_s", False),
     ]
+    values = {}
     for name, strictly_positive in checks:
-        value = float(jnp.asarray(getattr(scene, name)))
+        value = float(getattr(scene, name))  # as given: float32 would turn 1e-300 into 0 and 1e300 into inf
         if not math.isfinite(value):
             raise ValueError(f"{name}: must be a finite number, got {value}")
         if strictly_positive and value <= 0:
             raise ValueError(f"{name}: must be positive, got {value}")
         if not strictly_positive and value < 0:
             raise ValueError(f"{name}: must not be negative, got {value}")
-    alpha = float(jnp.asarray(scene.alpha))
-    if not math.isfinite(alpha) or alpha < 0:
-        raise ValueError(f"alpha: must be a finite number >= 0, got {alpha}")
+        lo, hi = PARAMETER_RANGES.get(name, (0.0, math.inf))
+        if not lo <= value <= hi:
+            raise ValueError(f"{name}: {value:g} is outside the accepted range [{lo:g}, {hi:g}]")
+        values[name] = value
+    alpha = float(scene.alpha)
+    if not math.isfinite(alpha) or not ALPHA_RANGE[0] <= alpha < ALPHA_RANGE[1]:
+        raise ValueError(f"alpha: must be a finite number in [0, 1), got {alpha}")
+    gamma = values["N0_J_s"] * 1e15 / (values["k_N_m"] * values["sigma_nm"] * values["v_um_s"])
+    if not gamma <= MAX_GAMMA:
+        raise ValueError(f"N0_J_s: Γ = N0/(kσv) = {gamma:.3g} exceeds {MAX_GAMMA:g} (permanent stick sets in "
+                         "at Γ ≈ 2); check the units of N0 (J/s), k, σ and v")
+    if values["N_nm_s"] > 0:
+        scale = values["N_nm_s"] * values["sigma_nm"] / (values["v_um_s"] * 1e3)
+        lo, hi = HEIGHT_SCALE_NM
+        if not lo <= scale <= hi:
+            raise ValueError(f"N_nm_s: the height scale Nσ/v = {scale:.3g} nm is outside [{lo:g}, {hi:g}] nm; "
+                             "check the units of N (nm/s), σ (nm) and v (µm/s)")
