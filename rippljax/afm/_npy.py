@@ -5,25 +5,111 @@ Arrays carry no units: the pixel size comes from ``pixel_nm`` (or, in an .npz,
 a scalar entry ``pixel_nm``), the heights are taken in ``height_unit``
 (default nm). In an .npz, ``channel`` names the array; by default the only
 array other than ``pixel_nm``, or the one called ``height_nm`` / ``height``.
+
+Bounded reading: each array's header (dtype, shape) is checked against the
+pixel bounds and against the bytes that hold it before the array is read
+(an .npy is memory-mapped, which refuses a header larger than the file; an
+.npz member's declared size is checked in the archive's directory), so a
+corrupted header cannot make the reader allocate more than the file holds.
 """
 
 from __future__ import annotations
 
+import math
+import os
 import zipfile
+import zlib
 
 import numpy as np
 
+from ..model.limits import MAX_FILE_BYTES
 from ._errors import AfmFileError
-from ._topography import Topography, make_topography
+from ._topography import Topography, check_pixel, check_size, make_topography
 from ._units import nm_per
 
 
-def _load(path):
+def _file_size(path) -> int:
     try:
-        return np.load(path, allow_pickle=False)
-    except (ValueError, EOFError, OSError, zipfile.BadZipFile) as error:
-        text = str(error) or type(error).__name__
-        raise AfmFileError(path, f"is not a readable NumPy file ({text})") from None
+        size = os.stat(path).st_size
+    except OSError as error:
+        raise AfmFileError(path, f"cannot be read ({error.strerror or error})") from None
+    if size > MAX_FILE_BYTES:
+        raise AfmFileError(path, f"is {size} bytes, more than the {MAX_FILE_BYTES} bytes accepted")
+    if size == 0:
+        raise AfmFileError(path, "is empty (0 bytes)")
+    return size
+
+
+def _unreadable(path, error):
+    text = str(error) or type(error).__name__
+    return AfmFileError(path, f"is not a readable NumPy file ({text[:200]})")
+
+
+def _check_array_header(path, name, shape, dtype):
+    """Refuse what cannot be a height array (or the pixel size) before a byte of it is read."""
+    if dtype.hasobject or dtype.kind not in "biufc" or dtype.fields is not None:
+        raise AfmFileError(path, f"array {name!r} holds {dtype}, not real numbers")
+    if name == "pixel_nm":
+        if math.prod(shape) != 1:
+            raise AfmFileError(path, f"entry 'pixel_nm' must be one number of nm, got an array of shape {shape}")
+        return
+    if dtype.kind in "bc":
+        raise AfmFileError(path, f"array {name!r} holds {dtype}, not real numbers")
+    if len(shape) > 2:
+        raise AfmFileError(path, f"expected a profile or an image, got an array of shape {shape}")
+    check_size(path, shape)
+
+
+def _load_npy(path):
+    _file_size(path)
+    try:
+        mapped = np.load(path, mmap_mode="r", allow_pickle=False)  # the header is checked against the file's size
+    except (ValueError, EOFError, OSError, SyntaxError) as error:
+        raise _unreadable(path, error) from None
+    if not isinstance(mapped, np.ndarray):
+        getattr(mapped, "close", lambda: None)()
+        raise AfmFileError(path, "is an .npz archive, not an .npy array; rename it to .npz")
+    _check_array_header(path, "array", mapped.shape, mapped.dtype)
+    return np.array(mapped)
+
+
+def _npz_member(path, archive, name):
+    """The array ``name`` of an open .npz, its header and declared size checked before it is read."""
+    try:
+        info = archive.getinfo(name + ".npy")
+    except KeyError:
+        raise AfmFileError(path, f"has no array {name!r}") from None
+    if info.file_size > MAX_FILE_BYTES:
+        raise AfmFileError(path, f"array {name!r} unpacks to {info.file_size} bytes, more than the "
+                                 f"{MAX_FILE_BYTES} accepted")
+    try:
+        with archive.open(info) as member:
+            version = np.lib.format.read_magic(member)
+            if version == (1, 0):
+                shape, fortran, dtype = np.lib.format.read_array_header_1_0(member)
+            elif version == (2, 0):
+                shape, fortran, dtype = np.lib.format.read_array_header_2_0(member)
+            else:
+                raise ValueError(f"unsupported .npy format version {version}")
+            _check_array_header(path, name, shape, dtype)
+            header = member.tell()
+            if math.prod(shape) * dtype.itemsize > info.file_size - header:
+                raise ValueError(f"array {name!r} declares shape {shape} of {dtype}, more than its "
+                                 f"{info.file_size - header} bytes")
+            data = member.read()
+        array = np.frombuffer(data, dtype=dtype, count=math.prod(shape), offset=0)
+    except AfmFileError:
+        raise
+    except (ValueError, EOFError, OSError, SyntaxError, zipfile.BadZipFile, zlib.error, NotImplementedError) as error:
+        raise _unreadable(path, error) from None
+    return array.reshape(shape, order="F" if fortran else "C")
+
+
+def _pixel_entry(path, archive):
+    value = _npz_member(path, archive, "pixel_nm")
+    if value.dtype.kind not in "iuf":
+        raise AfmFileError(path, f"entry 'pixel_nm' must be one number of nm, got {value.dtype} {value.ravel()[:1]}")
+    return check_pixel(path, value.reshape(()).item(), "entry 'pixel_nm'")
 
 
 def read_npy(path, channel: str | None = None, pixel_nm: float | None = None,
@@ -32,33 +118,42 @@ def read_npy(path, channel: str | None = None, pixel_nm: float | None = None,
     z_nm = nm_per(height_unit)
     if z_nm is None:
         raise AfmFileError(path, f"--height-unit {height_unit!r} is not a length unit")
-    loaded = _load(path)
     name = "array"
-    if isinstance(loaded, np.lib.npyio.NpzFile):
-        with loaded:
-            names = [n for n in loaded.files if n != "pixel_nm"]
-            if pixel_nm is None and "pixel_nm" in loaded.files:
-                pixel_nm = float(np.asarray(loaded["pixel_nm"]).reshape(()))
+    if str(path).lower().endswith(".npz"):
+        _file_size(path)
+        try:
+            archive = zipfile.ZipFile(path)
+        except (zipfile.BadZipFile, OSError, ValueError, EOFError) as error:
+            raise _unreadable(path, error) from None
+        with archive:
+            files = [n[:-4] for n in archive.namelist() if n.endswith(".npy")]
+            names = [n for n in files if n != "pixel_nm"]
+            if "pixel_nm" in files:
+                stored = _pixel_entry(path, archive)
+                if pixel_nm is not None and not math.isclose(pixel_nm, stored, rel_tol=1e-9):
+                    raise AfmFileError(path, f"--pixel-nm {pixel_nm:g} conflicts with the file's pixel_nm entry "
+                                             f"{stored:g}; leave --pixel-nm out")
+                pixel_nm = stored
+            listing = ", ".join(n[:40] for n in names[:20]) or "none"
             if channel is not None:
                 if channel not in names:
-                    raise AfmFileError(path, f"has no array {channel!r}; arrays: {', '.join(names) or 'none'}")
+                    raise AfmFileError(path, f"has no array {channel[:40]!r}; arrays: {listing}")
                 name = channel
             elif len(names) == 1:
                 name = names[0]
             else:
                 name = next((n for n in ("height_nm", "height") if n in names), None)
                 if name is None:
-                    raise AfmFileError(path, f"holds {len(names)} arrays ({', '.join(names) or 'none'}); "
-                                             "choose one with --channel NAME")
-            array = loaded[name]
+                    raise AfmFileError(path, f"holds {len(names)} arrays ({listing}); choose one with --channel NAME")
+            array = _npz_member(path, archive, name)
     else:
         if channel is not None:
             raise AfmFileError(path, "--channel applies to .npz archives and multi-channel files, not to .npy")
-        array = loaded
-    if not np.issubdtype(array.dtype, np.number) or np.issubdtype(array.dtype, np.complexfloating):
-        raise AfmFileError(path, f"array {name!r} holds {array.dtype}, not real numbers")
+        array = _load_npy(path)
     if pixel_nm is None:
         raise AfmFileError(path, "arrays carry no pixel size; give it with --pixel-nm")
     note = f"no units in the file: pixel {pixel_nm:g} nm, heights taken in {height_unit}"
-    return make_topography(path, array * z_nm, pixel_nm, line_spacing_nm=pixel_nm if array.ndim == 2 else None,
+    with np.errstate(over="ignore", invalid="ignore"):
+        height = np.asarray(array, dtype=float) * z_nm
+    return make_topography(path, height, pixel_nm, line_spacing_nm=pixel_nm if array.ndim == 2 else None,
                            channel=name, units_note=note)

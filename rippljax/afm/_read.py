@@ -21,8 +21,11 @@ def read_topography(path, *, channel=None, pixel_nm: float | None = None, height
 
     .gwy (units from the file), text (.csv .txt .dat .asc .tsv), .npy/.npz
     (pixel_nm and height_unit, default nm) and, with the ``afm`` extra, .spm
-    .ibw .jpk. Raises :class:`AfmFileError` naming the file and the problem.
+    .ibw .jpk. Raises :class:`AfmFileError` naming the file and the problem,
+    and nothing else (a reader's unexpected exception is reported the same way).
     """
+    if not str(path).strip():
+        raise AfmFileError("''", "the file name is empty")
     p = pathlib.Path(path)
     suffix = p.suffix.lower()
     if suffix not in SUFFIXES:
@@ -31,6 +34,19 @@ def read_topography(path, *, channel=None, pixel_nm: float | None = None, height
         raise AfmFileError(path, "is a directory")
     if not p.exists():
         raise AfmFileError(path, "does not exist")
+    if not p.is_file():  # a FIFO or a device would block the reader or never end
+        raise AfmFileError(path, "is not a regular file")
+    try:
+        return _read(p, path, suffix, channel, pixel_nm, height_unit)
+    except AfmFileError:
+        raise
+    except MemoryError:
+        raise AfmFileError(path, "does not fit in memory") from None
+    except Exception as error:  # a reader's unforeseen failure on odd bytes: still one line naming the file
+        raise AfmFileError(path, f"could not be read ({type(error).__name__}: {str(error)[:200]})") from None
+
+
+def _read(p, path, suffix, channel, pixel_nm, height_unit):
     if suffix in (".gwy", *VENDOR_FORMATS):
         for flag, value in (("--pixel-nm", pixel_nm), ("--height-unit", height_unit)):
             if value is not None:

@@ -3,9 +3,11 @@
 from __future__ import annotations
 
 import dataclasses
+import math
 
 import numpy as np
 
+from ..model.limits import MAX_ABS_HEIGHT_NM, MAX_IMAGE_PIXELS, MAX_LINE_PIXELS, PIXEL_NM_RANGE
 from ._errors import AfmFileError
 
 
@@ -55,22 +57,56 @@ class Topography:
         )
 
 
+def check_size(path, shape) -> None:
+    """AfmFileError when an image of ``shape`` (a profile: one number) exceeds the pixel bounds."""
+    shape = tuple(int(n) for n in shape)
+    pixels = math.prod(shape)
+    if pixels > MAX_IMAGE_PIXELS:
+        raise AfmFileError(path, f"holds {' x '.join(map(str, shape))} = {pixels} heights, more than the "
+                                 f"{MAX_IMAGE_PIXELS} accepted (4096 x 4096)")
+    if shape and shape[-1] > MAX_LINE_PIXELS:
+        raise AfmFileError(path, f"has lines of {shape[-1]} pixels, more than the {MAX_LINE_PIXELS} accepted")
+
+
+def check_pixel(path, value, what: str = "pixel size") -> float:
+    """``value`` as a float when it is a plausible pixel size in nm, else AfmFileError naming ``what``."""
+    lo, hi = PIXEL_NM_RANGE
+    try:
+        number = float(value)
+    except (TypeError, ValueError):
+        raise AfmFileError(path, f"{what} must be a number of nm, got {_short(value)}") from None
+    if not (math.isfinite(number) and lo <= number <= hi):
+        raise AfmFileError(path, f"{what} must be a number of nm in [{lo:g}, {hi:g}], got {number:g}")
+    return number
+
+
+def _short(value, limit: int = 40) -> str:
+    text = repr(value)
+    return text if len(text) <= limit else text[:limit] + "...'"
+
+
 def make_topography(path, height, pixel_nm, *, line_spacing_nm=None, channel="", units_note="") -> Topography:
     """Check and wrap a height array already in nm: finite, a profile (1-D) or an image (2-D)."""
-    height = np.asarray(height, dtype=float)
+    height = np.asarray(height)
+    if height.dtype.kind not in "iuf":
+        raise AfmFileError(path, f"holds {height.dtype} values, not real numbers")
     if height.size == 0:
         raise AfmFileError(path, "contains no height data (empty)")
     if height.ndim == 1:
         height = height[None, :]
     if height.ndim != 2:
         raise AfmFileError(path, f"expected a profile or an image, got an array of shape {height.shape}")
+    check_size(path, height.shape)
+    height = np.asarray(height, dtype=float)
     bad = int(np.count_nonzero(~np.isfinite(height)))
     if bad:
         raise AfmFileError(path, f"{bad} of {height.size} heights are not finite numbers (NaN or inf)")
-    if not (np.isfinite(pixel_nm) and pixel_nm > 0):
-        raise AfmFileError(path, f"pixel size must be a positive number of nm, got {pixel_nm}")
-    if line_spacing_nm is not None and not (np.isfinite(line_spacing_nm) and line_spacing_nm > 0):
-        raise AfmFileError(path, f"line spacing must be a positive number of nm, got {line_spacing_nm}")
-    return Topography(height_nm=height, pixel_nm=float(pixel_nm),
-                      line_spacing_nm=None if line_spacing_nm is None else float(line_spacing_nm),
+    biggest = float(np.max(np.abs(height)))
+    if biggest > MAX_ABS_HEIGHT_NM:
+        raise AfmFileError(path, f"holds a height of {biggest:.3g} nm, beyond the {MAX_ABS_HEIGHT_NM:g} nm "
+                                 "(1 m) accepted; check the height unit")
+    pixel_nm = check_pixel(path, pixel_nm)
+    if line_spacing_nm is not None:
+        line_spacing_nm = check_pixel(path, line_spacing_nm, "line spacing")
+    return Topography(height_nm=height, pixel_nm=pixel_nm, line_spacing_nm=line_spacing_nm,
                       source=str(path), channel=channel, units_note=units_note)
