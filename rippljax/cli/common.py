@@ -9,10 +9,14 @@ from __future__ import annotations
 import argparse
 import math
 import os
+import re
 import sys
+import tempfile
 
 import rippljax as rj
 
+from ..model.limits import layout_checked
+from ..model.scene import validate_scene
 from ..presets import ACCURACY_PRESETS, DYNAMIC_ACCURACY_PRESETS
 from ..simulation import MIN_LENGTH_OVER_SIGMA
 
@@ -20,18 +24,57 @@ from ..simulation import MIN_LENGTH_OVER_SIGMA
 #: is not resolved and λ, A are off by more than a few per cent.
 MAX_GRID_STEP = 0.4
 MAX_SUPPORT_STEP = 0.2
-#: Largest grid accepted (nodes): a line of 2e6 nodes is 16 MB per field.
-MAX_NODES = 2_000_000
+
+#: The library names parameters by their field; the command line by its flag.
+FLAGS = {
+    "sigma_nm": "--sigma", "N_nm_s": "--N", "N0_J_s": "--N0", "k_N_m": "--k", "v_um_s": "--v",
+    "length_um": "--length", "alpha": "--alpha", "support_step": "--support-step", "grid_step": "--grid-step",
+    "chunk_size": "--chunk-size", "num": "--num", "rtol": "--rtol",
+}
+_LEADING_NAME = re.compile(r"^(?P<name>[A-Za-z_][A-Za-z0-9_]*): ")
 
 
 class InputError(Exception):
     """A user input that cannot be simulated; the message names the parameter."""
 
 
+def flag_message(error, flags=FLAGS) -> str:
+    """The message of a library ValueError, its leading parameter name ('length_um: ...') spelled as the flag."""
+    text = " ".join(str(error).split())  # one line, whatever the library wrote
+    match = _LEADING_NAME.match(text)
+    if match and match.group("name") in flags:
+        return flags[match.group("name")] + text[match.end("name"):]
+    return text
+
+
+class _StoreOnce(argparse._StoreAction):
+    """Store a flag's value, refusing a second occurrence (argparse would silently keep the last)."""
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        seen = namespace.__dict__.setdefault("_given_once", set())
+        if self.dest in seen:
+            flag = option_string or "/".join(self.option_strings) or self.dest
+            parser.error(f"{flag}: given more than once; give it once")
+        seen.add(self.dest)
+        super().__call__(parser, namespace, values, option_string)
+
+
 class Parser(argparse.ArgumentParser):
-    def error(self, message):  # one line, exit code 2, no usage dump
-        sys.stderr.write(f"rippljax: error: {message}\n")
+    """argparse with one-line errors (exit code 2, no usage dump) and single-valued flags given once."""
+
+    def __init__(self, *args, **kwargs):
+        super().__init__(*args, **kwargs)
+        self.register("action", None, _StoreOnce)
+        self.register("action", "store", _StoreOnce)
+
+    def error(self, message):
+        sys.stderr.write(f"rippljax: error: {' '.join(str(message).split())}\n")
         sys.exit(2)
+
+    def parse_known_args(self, args=None, namespace=None):
+        namespace, extras = super().parse_known_args(args, namespace)
+        namespace.__dict__.pop("_given_once", None)
+        return namespace, extras
 
 
 def finite_float(name):
@@ -39,8 +82,21 @@ def finite_float(name):
         try:
             value = float(text)
         except ValueError:
-            raise argparse.ArgumentTypeError(f"{name}: expected a number, got {text!r}") from None
+            shown = text if len(text) <= 40 else text[:40] + "..."
+            raise argparse.ArgumentTypeError(f"{name}: expected a number, got {shown!r}") from None
         return value
+
+    return parse
+
+
+def int_flag(name):
+    """An integer flag whose error names it ('3.5', '1e9', 'abc' are refused, as argparse's int would)."""
+    def parse(text):
+        try:
+            return int(text.strip())
+        except ValueError:
+            shown = text if len(text) <= 40 else text[:40] + "..."
+            raise argparse.ArgumentTypeError(f"{name}: expected a whole number, got {shown!r}") from None
 
     return parse
 
@@ -73,16 +129,137 @@ def add_scene_flags(p):
     p.add_argument("--x64", action="store_true", help="compute in float64")
 
 
-def check_output_path(flag, path, force):
+def figure_suffixes() -> tuple[str, ...]:
+    """File suffixes matplotlib can write ('.png', '.pdf', '.svg', ...)."""
+    from matplotlib.backend_bases import FigureCanvasBase
+
+    return tuple("." + name for name in FigureCanvasBase.get_supported_filetypes())
+
+
+def _same_file(a, b) -> bool:
+    return os.path.normcase(os.path.realpath(a)) == os.path.normcase(os.path.realpath(b))
+
+
+def check_output_path(flag, path, force, *, figure=None, inputs=()):
+    """Refuse an output path before any computation: empty, a directory, not a regular file, existing
+    without ``force``, in a missing or read-only directory, (``figure``, default for ``--plot``) a suffix
+    matplotlib cannot write, or (``inputs``: (what, path) pairs) one of the command's own inputs."""
     if path is None:
         return
+    if not str(path).strip():
+        raise InputError(f"{flag}: the file name is empty")
+    if figure is None:
+        figure = flag == "--plot"
+    if figure:
+        suffix = os.path.splitext(path)[1].lower()
+        known = figure_suffixes()
+        if suffix not in known:
+            raise InputError(f"{flag}: {path!r}: matplotlib cannot write a {suffix or 'suffix-less'!r} file; "
+                             f"use one of {' '.join(known)}")
+    for what, source in inputs:
+        if source is not None and os.path.exists(source) and os.path.exists(path) and _same_file(path, source):
+            raise InputError(f"{flag}: {path!r} is {what}; it would be overwritten")
     if os.path.isdir(path):
         raise InputError(f"{flag}: {path!r} is a directory")
-    if os.path.exists(path) and not force:
-        raise InputError(f"{flag}: {path!r} exists; pass --force to overwrite it")
+    if os.path.lexists(path):
+        if not os.path.isfile(path):
+            raise InputError(f"{flag}: {path!r} exists and is not a regular file")
+        if not force:
+            raise InputError(f"{flag}: {path!r} exists; pass --force to overwrite it")
     parent = os.path.dirname(os.path.abspath(path))
     if not os.path.isdir(parent):
         raise InputError(f"{flag}: directory {parent!r} does not exist")
+    if not os.access(parent, os.W_OK | os.X_OK):
+        raise InputError(f"{flag}: directory {parent!r} is not writable")
+
+
+def check_distinct_outputs(*outputs) -> None:
+    """Refuse two output flags naming one file ((flag, path) pairs; None paths are skipped)."""
+    given = [(flag, path) for flag, path in outputs if path is not None]
+    for i, (flag, path) in enumerate(given):
+        for other, other_path in given[:i]:
+            if os.path.normcase(os.path.abspath(path)) == os.path.normcase(os.path.abspath(other_path)) or (
+                    os.path.exists(path) and os.path.exists(other_path) and _same_file(path, other_path)):
+                raise InputError(f"{flag}: {path!r} is also the {other} file; give them different names")
+
+
+def write_outputs(outputs) -> None:
+    """Write every output atomically, only once all of them have been written.
+
+    outputs: (flag, path, write) with ``write(temporary_path)``. Each is written
+    to a temporary file beside its target (same suffix, so matplotlib picks the
+    format), and the temporaries are renamed onto the targets only when all
+    writes succeeded: a failure leaves every target as it was, and no
+    temporary behind. An OSError becomes an InputError naming the flag.
+    """
+    staged = []
+    try:
+        for flag, path, write in outputs:
+            if path is None:
+                continue
+            folder, name = os.path.split(os.path.abspath(path))
+            try:
+                temporary = _new_temporary(folder, name)
+                staged.append((flag, path, temporary))
+                write(temporary)
+            except OSError as error:
+                raise InputError(f"{flag}: cannot write {path!r} ({error.strerror or error})") from None
+        for flag, path, temporary in staged:
+            try:
+                os.replace(temporary, path)
+            except OSError as error:
+                raise InputError(f"{flag}: cannot write {path!r} ({error.strerror or error})") from None
+    finally:
+        for _, _, temporary in staged:
+            if os.path.lexists(temporary):
+                os.remove(temporary)
+
+
+def _new_temporary(folder, name) -> str:
+    """An empty new file beside the target, created with the usual permissions (0666 less the umask)."""
+    for _ in range(100):
+        temporary = os.path.join(folder, f".{name}.{os.getpid()}.{os.urandom(4).hex()}.tmp{os.path.splitext(name)[1]}")
+        try:
+            os.close(os.open(temporary, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666))
+            return temporary
+        except FileExistsError:
+            continue
+    raise FileExistsError(f"no free temporary name beside {name!r}")
+
+
+def write_text(text: str):
+    """A writer for :func:`write_outputs` that writes ``text`` (UTF-8)."""
+    def write(path):
+        with open(path, "w", encoding="utf-8") as f:
+            f.write(text)
+
+    return write
+
+
+#: The dynamic tip's dimensionless damping ε = γv/(kσ) and inertia μ = m v²/(kσ²) accepted
+#: (docs/sections/dynamic.md): toward ε = 1e-3 (tested) the ODE turns stiff, its cost grows as 1/ε and
+#: diffrax's step budget per support step runs out; below μ = 1e-6 the tip is the overdamped
+#: one (μ = 1e-5 matches it to 0.1 %) and a stiff ODE; above ε = 100 or μ = 1 it lags or
+#: rings over tens of σ, far from any measured tip.
+DYNAMIC_EPSILON = (5e-4, 1e2)
+DYNAMIC_MU = (1e-6, 1.0)
+
+
+def _check_dynamic_tip(args):
+    if not all(math.isfinite(x) and x > 0 for x in (args.k, args.v, args.sigma)):
+        return  # reported below by the scene's own checks
+    epsilon = args.damping * args.v * 1e3 / (args.k * args.sigma)
+    lo, hi = DYNAMIC_EPSILON
+    if not lo <= epsilon <= hi:
+        raise InputError(f"--damping: ε = γv/(kσ) = {epsilon:.3g} lies outside [{lo:g}, {hi:g}] "
+                         f"(γ from {lo * args.k * args.sigma / (args.v * 1e3):.3g} to "
+                         f"{hi * args.k * args.sigma / (args.v * 1e3):.3g} N·s/m here)")
+    if args.mass is not None:
+        mu = args.mass * args.v**2 * 1e6 / (args.k * args.sigma**2)
+        lo, hi = DYNAMIC_MU
+        if not lo <= mu <= hi:
+            raise InputError(f"--mass: μ = m v²/(kσ²) = {mu:.3g} lies outside [{lo:g}, {hi:g}]"
+                             + (" (leave --mass out for the overdamped tip)" if mu < lo else ""))
 
 
 def scene_and_solver(args, *, record=False):
@@ -99,8 +276,8 @@ def scene_and_solver(args, *, record=False):
     for flag in ("--N", "--N0"):
         if values[flag] < 0:
             raise InputError(f"{flag}: must not be negative, got {values[flag]}")
-    if args.alpha is not None and args.alpha < 0:
-        raise InputError(f"--alpha: must not be negative, got {args.alpha}")
+    if args.alpha is not None and not 0 <= args.alpha < 1:
+        raise InputError(f"--alpha: must lie in [0, 1) (1/2: 1D, 0.198: 3D), got {args.alpha}")
 
     sigma = args.sigma
     if args.length * 1e3 / sigma < MIN_LENGTH_OVER_SIGMA:
@@ -117,6 +294,8 @@ def scene_and_solver(args, *, record=False):
         raise InputError(f"--damping: must be a positive number of N·s/m, got {args.damping}")
     if dynamic and args.mass is not None and not (math.isfinite(args.mass) and args.mass > 0):
         raise InputError(f"--mass: must be a positive number of kg, got {args.mass}")
+    if dynamic:
+        _check_dynamic_tip(args)
     cls = rj.DynamicTip if dynamic else rj.SOLVERS[args.solver]
     preset = getattr(args, "accuracy", None)
     if preset is not None and args.solver == "quasistatic":
@@ -148,12 +327,13 @@ def scene_and_solver(args, *, record=False):
         pileup=args.pileup if args.alpha is None else "custom", alpha=args.alpha,
         trajectory=record, lateral_force=record,
     )
-    layout = rj.layout_for(scene.length_over_sigma, solver)
-    if layout.n_nodes > MAX_NODES:
-        raise InputError(
-            f"--length: a {args.length:g} µm line at grid step {grid_nm:g} nm needs {layout.n_nodes} grid nodes "
-            f"(limit {MAX_NODES}); use a shorter line or a coarser --grid-step"
-        )
+    try:
+        validate_scene(scene)
+        layout = layout_checked(args.length * 1e3 / sigma, solver, where="--length",
+                                nodes_where="--grid-step" if args.grid_step is not None else "--length",
+                                steps_where="--support-step" if args.support_step is not None else "--length")
+    except ValueError as error:
+        raise InputError(flag_message(error)) from None
     return scene, solver, layout, grid_nm, step_nm
 
 

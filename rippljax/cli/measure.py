@@ -18,7 +18,12 @@ from ..afm import AfmFileError, fit_profile, measure_image, read_topography
 from ..afm._fit_profile import canonical
 from ..afm._plot import plot_measurement, plot_profile_fit
 from ..afm._read import SUFFIXES
-from .common import InputError, check_output_path, fix_argument
+from ..model.limits import PIXEL_NM_RANGE, check_batch, layout_checked
+from ..model.scene import PARAMETER_RANGES
+from ..simulation import MIN_LENGTH_OVER_SIGMA
+from ..solvers.trackers import SmoothTracker
+from .common import (InputError, check_output_path, finite_float, fix_argument, flag_message, int_flag, write_outputs,
+                     write_text)
 
 #: the fitting layer's measurement schema (issue 4); lateral_force_max_nN is optional
 SCHEMA = ("F_N_nN", "v_um_s", "wavelength_nm", "wavelength_err_nm", "amplitude_nm", "amplitude_err_nm")
@@ -56,17 +61,17 @@ def _add_input_flags(p, *, no_line_level=True) -> None:
                         "[the first height channel]")
     p.add_argument("--axis", choices=["x", "y"], default="x",
                    help="fast-scan axis = ripple axis: lines run along x (rows) or y (columns) [x]")
-    p.add_argument("--pixel-nm", type=float, default=None, metavar="NM",
+    p.add_argument("--pixel-nm", type=finite_float("--pixel-nm"), default=None, metavar="NM",
                    help="pixel size along the lines (nm), for files without units (.npy, bare text)")
     p.add_argument("--height-unit", choices=["nm", "um", "m", "pm", "angstrom"], default=None,
                    help="unit of the heights in files without units [nm]")
     level = p.add_mutually_exclusive_group()
-    level.add_argument("--line-degree", type=int, default=1, metavar="D",
+    level.add_argument("--line-degree", type=int_flag("--line-degree"), default=1, metavar="D",
                        help="per-line polynomial levelling degree, fitted over the steady part [1]")
     if no_line_level:
         level.add_argument("--no-line-level", action="store_true", help="no per-line levelling")
     p.add_argument("--plane", action="store_true", help="subtract the image's least-squares plane first")
-    p.add_argument("--trim", type=float, default=0.2, metavar="FRACTION",
+    p.add_argument("--trim", type=finite_float("--trim"), default=0.2, metavar="FRACTION",
                    help="fraction of each line dropped at each end; the rest is the steady part [0.2]; "
                         "0 measures whole lines")
 
@@ -89,7 +94,8 @@ def _add_fit_profile_parser(subparsers) -> None:
                     "master curves, Levenberg-Marquardt in ln p on a finite-difference Jacobian. Without k "
                     "fixed only N0/k is determined.")
     p.add_argument("path", metavar="FILE", help="topography file (.gwy, text/CSV, .npy/.npz, vendor files)")
-    p.add_argument("--v", type=float, required=True, metavar="UM_S", help="scan velocity v (µm/s) of the file")
+    p.add_argument("--v", type=finite_float("--v"), required=True, metavar="UM_S",
+                   help="scan velocity v (µm/s) of the file")
     p.add_argument("--fix", action="append", type=_fix_pair, default=[], metavar="NAME=VALUE",
                    help="hold a parameter at a value in its unit: k=2 (N/m), sigma=50 (nm), N=100 (nm/s), "
                         "N0=6e-13 (J/s); full names k_N_m, sigma_nm, N_nm_s, N0_J_s too")
@@ -169,8 +175,11 @@ def _measure_file(args, path):
 
 
 def _check_flags(args):
-    if args.pixel_nm is not None and not (math.isfinite(args.pixel_nm) and args.pixel_nm > 0):
-        raise InputError(f"--pixel-nm: must be a positive number of nm, got {args.pixel_nm}")
+    if not str(args.path).strip():
+        raise InputError(f"{'FILE|DIR' if args.command == 'measure' else 'FILE'}: the path is empty")
+    lo, hi = PIXEL_NM_RANGE
+    if args.pixel_nm is not None and not (math.isfinite(args.pixel_nm) and lo <= args.pixel_nm <= hi):
+        raise InputError(f"--pixel-nm: must be a number of nm in [{lo:g}, {hi:g}], got {args.pixel_nm}")
     if not (math.isfinite(args.trim) and 0 <= args.trim < 0.5):
         raise InputError(f"--trim: the fraction dropped at each end must be in [0, 0.5), got {args.trim}")
     if not getattr(args, "no_line_level", False) and not 0 <= args.line_degree <= 9:
@@ -187,14 +196,14 @@ def _text(summary):
 
 
 def _measure_one(args):
-    check_output_path("--plot", args.plot, args.force)
+    check_output_path("--plot", args.plot, args.force, inputs=[("the input file", args.path)])
     for flag in ("--conditions", "--name-pattern", "--output"):
         if getattr(args, flag[2:].replace("-", "_")) is not None:
             raise InputError(f"{flag}: applies to a directory, {args.path!r} is a file")
     conditions = _conditions_from_text(args.csv_row, "--csv-row") if args.csv_row is not None else None
     m, summary = _measure_file(args, args.path)
-    if args.plot:
-        plot_measurement(m, args.plot, title=os.path.basename(args.path))
+    write_outputs([("--plot", args.plot,
+                    lambda path: plot_measurement(m, path, title=os.path.basename(args.path)))])
     if conditions is not None:
         print(csv_row(conditions, summary, "lateral_force_max_nN" in conditions))
     elif args.json:
@@ -231,8 +240,8 @@ def _measure_directory(args):
     if args.csv_row is not None:
         raise InputError("--csv-row: applies to one file; a directory takes its conditions from "
                          "--conditions or --name-pattern")
-    check_output_path("--output", args.output, args.force)
     table_path = args.conditions or os.path.join(args.path, CONDITIONS_FILE)
+    check_output_path("--output", args.output, args.force, inputs=[("the conditions table", table_path)])
     pattern = None
     if args.name_pattern is not None:
         try:
@@ -276,33 +285,59 @@ def _measure_directory(args):
         lines += [csv_row(c, s, with_force) for _, c, s in results]
         text = "\n".join(lines) + "\n"
     if args.output:
-        with open(args.output, "w", encoding="utf-8") as f:
-            f.write(text)
+        write_outputs([("--output", args.output, write_text(text))])
     else:
         print(text, end="")
     return 0
 
 
+#: fit-profile's simulations (rippljax.afm._fit_profile): a batch of 2·4 + 1 lines (the FD
+#: stencil of four free parameters) per Levenberg-Marquardt iteration, at most 15 of them,
+#: after the starts (at most 9), at the default SmoothTracker's steps.
+FIT_PROFILE_LINES = 9 + (2 * 4 + 1) * (15 + 1)
+
+
+def _check_fit_line(args, m, fixes):
+    """With σ fixed the simulated line is the measured one in units of that σ: bound it before fitting."""
+    if "sigma_nm" not in fixes:
+        return  # the starts keep the line within 1000 σ
+    L = m.line_length_nm / fixes["sigma_nm"]
+    if L < MIN_LENGTH_OVER_SIGMA:
+        raise InputError(f"--fix: sigma_nm = {fixes['sigma_nm']:g} nm makes the {m.line_length_nm:g} nm line "
+                         f"{L:.3g}σ long, shorter than the {MIN_LENGTH_OVER_SIGMA:g}σ a line needs")
+    try:
+        layout = layout_checked(L, SmoothTracker(), where="--fix")
+        check_batch(layout, FIT_PROFILE_LINES, 2 * 4 + 1, where="--fix")
+    except ValueError as error:
+        raise InputError(f"{flag_message(error)} (the {m.line_length_nm:g} nm line at sigma_nm = "
+                         f"{fixes['sigma_nm']:g} nm is {L:.4g}σ long)") from None
+
+
 def _fit_profile(args):
-    if not (math.isfinite(args.v) and args.v > 0):
-        raise InputError(f"--v: the scan velocity must be a positive number of µm/s, got {args.v}")
-    check_output_path("--plot", args.plot, args.force)
+    lo, hi = PARAMETER_RANGES["v_um_s"]
+    if not (math.isfinite(args.v) and lo <= args.v <= hi):
+        raise InputError(f"--v: the scan velocity must be a number of µm/s in [{lo:g}, {hi:g}], got {args.v}")
+    check_output_path("--plot", args.plot, args.force, inputs=[("the input file", args.path)])
     if os.path.isdir(args.path):
         raise InputError(f"{args.path}: is a directory; fit-profile fits one file")
     fixes = {}
     for name, value in args.fix:
         if name in fixes:
             raise InputError(f"--fix: {name} given twice")
+        lo, hi = PARAMETER_RANGES[name]
+        if not lo <= value <= hi:
+            raise InputError(f"--fix: {name} = {value:g} is outside the accepted range [{lo:g}, {hi:g}]")
         fixes[name] = value
     topo = read_topography(args.path, channel=args.channel, pixel_nm=args.pixel_nm, height_unit=args.height_unit)
     m = measure_image(topo, axis=args.axis, degree=args.line_degree, plane=args.plane, trim=args.trim)
+    _check_fit_line(args, m, fixes)
     try:
         result = fit_profile(m, v_um_s=args.v, fix=fixes, pileup=args.pileup, degree=args.line_degree,
                              source=str(args.path))
     except ValueError as error:
-        raise InputError(str(error)) from None
-    if args.plot:
-        plot_profile_fit(result, args.plot, title=os.path.basename(args.path))
+        raise InputError(flag_message(error)) from None
+    write_outputs([("--plot", args.plot,
+                    lambda path: plot_profile_fit(result, path, title=os.path.basename(args.path)))])
     out = result.to_json()
     out.update({"channel": topo.channel, "units": topo.units_note, "axis": args.axis,
                 "levelling": {"line_degree": args.line_degree, "plane": args.plane}})

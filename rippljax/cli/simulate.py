@@ -14,8 +14,9 @@ import rippljax as rj
 from ..plotting import plot_line
 from ..regimes import THRESHOLD_TRACKER
 from ..simulation import ended_short_message
-from .common import (MAX_NODES, InputError, add_scene_flags, check_output_path, observables_record, scene_and_solver,
-                     steps_set_by_hand)
+from ..model.limits import MAX_REPEAT, layout_checked
+from .common import (InputError, add_scene_flags, check_distinct_outputs, check_output_path, int_flag,
+                     observables_record, scene_and_solver, steps_set_by_hand, write_outputs)
 
 
 def add_parser(sub):
@@ -24,7 +25,8 @@ def add_parser(sub):
     sim.add_argument("--json", action="store_true", help="print the observables as one JSON object")
     sim.add_argument("--plot", metavar="FILE.png", help="write a figure 3-style plot")
     sim.add_argument("--csv", metavar="FILE", help="write the profile x_nm,height_nm")
-    sim.add_argument("--repeat", type=int, default=0, metavar="R", help="run R more times and report timings")
+    sim.add_argument("--repeat", type=int_flag("--repeat"), default=0, metavar="R",
+                     help=f"run R more times and report timings (0 to {MAX_REPEAT})")
     sim.add_argument("--force", action="store_true", help="overwrite existing --plot/--csv files")
 
 
@@ -60,8 +62,9 @@ def _onset_refinement(args, scene):
     """What ``simulate`` needs to re-run a line near the onset of slips, or None (resolution set by hand)."""
     if steps_set_by_hand(args) or args.accuracy not in (None, "default"):
         return None
-    layout = rj.layout_for(scene.length_over_sigma, THRESHOLD_TRACKER)
-    if layout.n_nodes > MAX_NODES:
+    try:
+        layout = layout_checked(float(scene.length_over_sigma), THRESHOLD_TRACKER)
+    except ValueError:  # a line too long for the finer step: no re-run
         return None
     criterion = 1.0 / rj.kernel_curvature_at_centre(float(scene.alpha))  # the criterion Γ = 1/S''(0)
     sigma = float(scene.sigma_nm)
@@ -70,10 +73,11 @@ def _onset_refinement(args, scene):
 
 
 def _simulate_command(args):
-    if args.repeat < 0:
-        raise InputError(f"--repeat: must be >= 0, got {args.repeat}")
+    if not 0 <= args.repeat <= MAX_REPEAT:
+        raise InputError(f"--repeat: must be 0 to {MAX_REPEAT}, got {args.repeat}")
     check_output_path("--plot", args.plot, args.force)
-    check_output_path("--csv", args.csv, args.force)
+    check_output_path("--csv", args.csv, args.force, figure=False)
+    check_distinct_outputs(("--csv", args.csv), ("--plot", args.plot))
     if args.x64:
         jax.config.update("jax_enable_x64", True)
     scene, solver, layout, grid_nm, step_nm = scene_and_solver(args, record=args.plot is not None)
@@ -116,11 +120,19 @@ def _simulate_command(args):
     rippled = result["rippled"]
     if args.repeat:
         result["timing"] = {"first_s": first, "warm_median_s": statistics.median(warm), "repeats": args.repeat}
-    if args.csv:
-        data = np.column_stack([np.asarray(sim.x_nm, float), np.asarray(sim.height_nm, float)])
-        np.savetxt(args.csv, data, delimiter=",", header="x_nm,height_nm", comments="", fmt="%.9g")
-    if args.plot:
-        plot_line(sim, obs, args.plot)
+    for key in ("amplitude_nm", "max_height_nm", "Gamma"):
+        if result[key] is None:
+            raise InputError(f"--N/--N0/--k/--v/--sigma: the line's {key} came out non-finite at these inputs; "
+                             "nothing was written")
+    data = np.column_stack([np.asarray(sim.x_nm, float), np.asarray(sim.height_nm, float)])
+    if args.csv and not np.all(np.isfinite(data)):
+        raise InputError("--csv: the profile holds non-finite values at these inputs; nothing was written")
+
+    def write_csv(path):
+        np.savetxt(path, data, delimiter=",", header="x_nm,height_nm", comments="", fmt="%.9g")
+
+    # computed first, written last: both files or neither, each through a temporary file
+    write_outputs([("--csv", args.csv, write_csv), ("--plot", args.plot, lambda path: plot_line(sim, obs, path))])
     if args.json:
         print(json.dumps(result))
     else:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import math
 
 import jax
 import numpy as np
@@ -10,10 +11,12 @@ import numpy as np
 import rippljax as rj
 
 from .. import regimes
+from ..model.limits import MAX_SWEEP_POINTS, check_batch, layout_checked
+from ..model.scene import validate_scene
 from ..plotting import plot_sweeps
 from ..sweeps import sweep
-from .common import (InputError, add_scene_flags, check_output_path, finite_float, number, observables_record,
-                     scene_and_solver, steps_set_by_hand)
+from .common import (InputError, add_scene_flags, check_output_path, finite_float, flag_message, int_flag, number,
+                     observables_record, scene_and_solver, steps_set_by_hand, write_outputs)
 
 #: --param name -> (Scene field, unit, figure-4 range around figure 3(a) used by ``--param all``)
 SWEEP_PARAMS = {
@@ -30,10 +33,11 @@ def add_parser(sub):
                    help="swept parameter; 'all' runs the three panels of figure 4 over default ranges")
     p.add_argument("--from", dest="start", type=finite_float("--from"), help="first value (unit of --param)")
     p.add_argument("--to", dest="stop", type=finite_float("--to"), help="last value (unit of --param)")
-    p.add_argument("--num", type=int, default=64, help="number of points [64]")
+    p.add_argument("--num", type=int_flag("--num"), default=64,
+                   help=f"number of points, 2 to {MAX_SWEEP_POINTS} [64]")
     p.add_argument("--fixed-N0", action="store_true",
                    help="keep N0 fixed while N varies (default: N0/N fixed, as in the paper's figure 4(a))")
-    p.add_argument("--chunk-size", type=int, default=64, help="lines per compiled batch [64]")
+    p.add_argument("--chunk-size", type=int_flag("--chunk-size"), default=64, help="lines per compiled batch [64]")
     p.add_argument("--json", action="store_true", help="print a JSON list, one object per point")
     p.add_argument("--plot", metavar="FILE.png", help="write a figure 4-style plot")
     p.add_argument("--force", action="store_true", help="overwrite an existing --plot file")
@@ -41,7 +45,8 @@ def add_parser(sub):
     c = sub.add_parser("critical", help="numeric critical N, v or k beside the analytic criterion")
     add_scene_flags(c)
     c.add_argument("--param", choices=list(SWEEP_PARAMS), required=True, help="N (N0/N kept), v or k")
-    c.add_argument("--rtol", type=finite_float("--rtol"), default=1e-3, help="relative bracket width [1e-3]")
+    c.add_argument("--rtol", type=finite_float("--rtol"), default=1e-3,
+                   help=f"relative bracket width, {MIN_RTOL:g} to 0.5 [1e-3]")
     c.add_argument("--json", action="store_true", help="print one JSON object")
 
     r = sub.add_parser("regimes", help="critical Γ of ripples (Γ_c), bumps (Γ_b) and permanent stick (Γ_u)")
@@ -59,8 +64,28 @@ def run(args) -> int:
 
 
 def _base(args):
-    scene, solver, _, _, _ = scene_and_solver(args)
-    return scene, solver
+    scene, solver, layout, _, _ = scene_and_solver(args)
+    return scene, solver, layout
+
+
+def _needs_positive_N(args, param):
+    """--param N with N0/N kept takes the ratio from --N0/--N: --N must be positive."""
+    if param == "N" and not getattr(args, "fixed_N0", False) and not args.N > 0:
+        raise InputError(f"--N: must be positive for --param N (N0 follows N at the ratio --N0/--N), got {args.N:g}; "
+                         "give a positive --N" + (" or --fixed-N0" if args.command == "sweep" else ""))
+
+
+def _check_points(args, scene, param, values):
+    """Every point of the sweep is a valid scene: its ends are (Γ and Nσ/v are monotone along the axis)."""
+    field = SWEEP_PARAMS[param][0]
+    ratio = float(scene.N0_J_s) / float(scene.N_nm_s) if param == "N" and not args.fixed_N0 else None
+    for flag, value in (("--from", values[0]), ("--to", values[-1])):
+        changes = {field: float(value)} | ({"N0_J_s": float(value) * ratio} if ratio is not None else {})
+        try:
+            validate_scene(scene.replace(**changes))
+        except ValueError as error:
+            flag = flag if args.param != "all" else f"--param all ({param} = {value:g})"
+            raise InputError(f"{flag}: at {param} = {value:g}, {flag_message(error)}") from None
 
 
 def _values(args, param):
@@ -85,18 +110,31 @@ def _transition(x, rippled):
 
 
 def _sweep(args):
-    if args.num < 2:
-        raise InputError(f"--num: at least 2 points, got {args.num}")
+    if not 2 <= args.num <= MAX_SWEEP_POINTS:
+        raise InputError(f"--num: 2 to {MAX_SWEEP_POINTS} points, got {args.num}")
     if args.chunk_size < 1:
         raise InputError(f"--chunk-size: must be >= 1, got {args.chunk_size}")
+    if args.fixed_N0 and args.param not in ("N", "all"):
+        raise InputError(f"--fixed-N0: applies to --param N (or all), not to --param {args.param}")
     check_output_path("--plot", args.plot, args.force)
-    scene, solver = _base(args)
+    scene, solver, layout = _base(args)
     params = list(SWEEP_PARAMS) if args.param == "all" else [args.param]
+    axes, lines = {}, 0
+    for param in params:  # every point checked, and the whole sweep's size, before anything is compiled
+        _needs_positive_N(args, param)
+        x = _values(args, param)
+        _check_points(args, scene, param, x)
+        axes[param] = x
+        lines += 1 if param == "N" and args.fixed_N0 else len(x)  # N0 fixed: Γ does not change with N
+    try:
+        check_batch(layout, lines, args.chunk_size, where="--num")
+    except ValueError as error:
+        raise InputError(flag_message(error)) from None
     criterion_gamma = regimes.criterion_gamma(float(scene.alpha))
     records, panels = [], []
     for param in params:
         field, unit, _ = SWEEP_PARAMS[param]
-        x = _values(args, param)
+        x = axes[param]
         result = sweep(scene, {field: x}, solver=solver, scale_N0_with_N=not args.fixed_N0, chunk_size=args.chunk_size)
         obs = result.observables
         for i in range(len(x)):
@@ -108,8 +146,7 @@ def _sweep(args):
         criterion = _criterion_value(scene, param, criterion_gamma, args.fixed_N0)
         panels.append({"param": param, "field": field, "unit": unit, "x": x, "observables": obs,
                        "numeric": _transition(x, np.asarray(obs.rippled)), "criterion": criterion})
-    if args.plot:
-        plot_sweeps(panels, args.plot)
+    write_outputs([("--plot", args.plot, lambda path: plot_sweeps(panels, path))])
     if args.json:
         print(json.dumps(records))
     else:
@@ -126,18 +163,40 @@ def _criterion_value(scene, param, Gamma_crit, fixed_N0):
     return regimes.param_at_gamma(scene, param, Gamma_crit)
 
 
+#: The finest bracket of a critical value: its Γ are float32 on the device (7 digits), and
+#: the onset itself moves by 1e-3 with the line and the step (docs/sections/accuracy.md).
+MIN_RTOL = 1e-5
+#: Lines the bisection of regimes.critical_gamma runs: 2 ends, then `batch` per round, each
+#: round cutting the bracket (0.2, 1.6) to 1/(batch + 1) of its width.
+CRITICAL_BATCH = 8
+
+
+def _critical_lines(rtol: float) -> int:
+    rounds = max(0, math.ceil(math.log(1.4 / (0.2 * rtol)) / math.log(CRITICAL_BATCH + 1)))
+    return 2 + CRITICAL_BATCH * rounds
+
+
 def _critical(args):
-    if not (0 < args.rtol < 0.5):
-        raise InputError(f"--rtol: must lie in (0, 0.5), got {args.rtol}")
-    scene, solver = _base(args)
+    if not (MIN_RTOL <= args.rtol < 0.5):
+        raise InputError(f"--rtol: must lie in [{MIN_RTOL:g}, 0.5), got {args.rtol}")
+    _needs_positive_N(args, args.param)
+    scene, solver, layout = _base(args)
     if not steps_set_by_hand(args) and args.accuracy is None:
         solver = None  # the finer tracker that critical values use by default (regimes.THRESHOLD_TRACKER)
+        try:
+            layout = layout_checked(float(scene.length_over_sigma), regimes.THRESHOLD_TRACKER, where="--length")
+        except ValueError as error:
+            raise InputError(f"{flag_message(error)} (critical values run at Δs 0.05σ)") from None
     if float(scene.N0_J_s) <= 0:
         raise InputError("--N0: must be positive for a critical value (Γ = 0 never ripples)")
     try:
-        value = regimes.critical_value(scene, args.param, solver=solver, rtol=args.rtol)
+        check_batch(layout, _critical_lines(args.rtol), CRITICAL_BATCH, where="--length")
     except ValueError as error:
-        raise InputError(str(error)) from None
+        raise InputError(f"{flag_message(error)} (or a larger --rtol)") from None
+    try:
+        value = regimes.critical_value(scene, args.param, solver=solver, rtol=args.rtol, batch=CRITICAL_BATCH)
+    except ValueError as error:
+        raise InputError(flag_message(error)) from None
     out = {
         "param": value.param,
         "numeric": value.numeric,
