@@ -96,7 +96,7 @@ def check_batch(layout, n_lines: int, chunk: int, *, where: str = "num") -> None
     work = line_work(layout) * int(n_lines)
     if work > MAX_BATCH_WORK:
         raise ValueError(f"{where}: {n_lines} lines of {layout.n_steps} steps x {layout.n_window} window nodes "
-                         f"= {work:.3g} node-steps (limit {MAX_BATCH_WORK:.3g}); use fewer points, a shorter "
+                         f"= {work:.3g} node-steps (limit {MAX_BATCH_WORK:.3g}); use fewer lines, a shorter "
                          "line or coarser steps")
     held = int(layout.n_nodes) * int(min(chunk, n_lines))
     if held > MAX_BATCH_NODES:
