@@ -6,11 +6,12 @@ a scalar entry ``pixel_nm``), the heights are taken in ``height_unit``
 (default nm). In an .npz, ``channel`` names the array; by default the only
 array other than ``pixel_nm``, or the one called ``height_nm`` / ``height``.
 
-Bounded reading: each array's header (dtype, shape) is checked against the
-pixel bounds and against the bytes that hold it before the array is read
-(an .npy is memory-mapped, which refuses a header larger than the file; an
-.npz member's declared size is checked in the archive's directory), so a
-corrupted header cannot make the reader allocate more than the file holds.
+Bounded reading: each array's header (dtype, shape) is parsed first and
+checked against the pixel bounds and against the bytes that hold it (the
+file's size; an .npz member's size in the archive's directory, itself bounded)
+before the array is read, so a corrupted header cannot make the reader
+allocate more than the file holds. Format versions 1.0 and 2.0 (what
+``numpy.save`` writes for real-number arrays).
 """
 
 from __future__ import annotations
@@ -60,17 +61,42 @@ def _check_array_header(path, name, shape, dtype):
     check_size(path, shape)
 
 
+def _header(path, name, stream, available: int):
+    """(shape, fortran order, dtype) of the .npy header at the start of ``stream``, checked against the
+    bounds and against the ``available`` bytes that follow the header, before a byte of data is read."""
+    version = np.lib.format.read_magic(stream)
+    if version == (1, 0):
+        shape, fortran, dtype = np.lib.format.read_array_header_1_0(stream)
+    elif version == (2, 0):
+        shape, fortran, dtype = np.lib.format.read_array_header_2_0(stream)
+    else:
+        raise ValueError(f"unsupported .npy format version {version}")
+    _check_array_header(path, name, shape, dtype)
+    held = available - stream.tell()
+    if math.prod(shape) * dtype.itemsize > held:
+        raise ValueError(f"array {name!r} declares shape {shape} of {dtype}, more than the {max(held, 0)} bytes "
+                         "that hold it")
+    return shape, fortran, dtype
+
+
+def _array(data, shape, fortran, dtype):
+    array = np.frombuffer(data, dtype=dtype, count=math.prod(shape), offset=0)
+    return array.reshape(shape, order="F" if fortran else "C")
+
+
 def _load_npy(path):
-    _file_size(path)
+    size = _file_size(path)
     try:
-        mapped = np.load(path, mmap_mode="r", allow_pickle=False)  # the header is checked against the file's size
+        with open(path, "rb") as f:
+            if f.read(2) == b"PK":
+                raise AfmFileError(path, "is an .npz archive, not an .npy array; rename it to .npz")
+            f.seek(0)
+            shape, fortran, dtype = _header(path, "array", f, size)
+            return _array(f.read(), shape, fortran, dtype)
+    except AfmFileError:
+        raise
     except (ValueError, EOFError, OSError, SyntaxError) as error:
         raise _unreadable(path, error) from None
-    if not isinstance(mapped, np.ndarray):
-        getattr(mapped, "close", lambda: None)()
-        raise AfmFileError(path, "is an .npz archive, not an .npy array; rename it to .npz")
-    _check_array_header(path, "array", mapped.shape, mapped.dtype)
-    return np.array(mapped)
 
 
 def _npz_member(path, archive, name):
@@ -84,25 +110,12 @@ def _npz_member(path, archive, name):
                                  f"{MAX_FILE_BYTES} accepted")
     try:
         with archive.open(info) as member:
-            version = np.lib.format.read_magic(member)
-            if version == (1, 0):
-                shape, fortran, dtype = np.lib.format.read_array_header_1_0(member)
-            elif version == (2, 0):
-                shape, fortran, dtype = np.lib.format.read_array_header_2_0(member)
-            else:
-                raise ValueError(f"unsupported .npy format version {version}")
-            _check_array_header(path, name, shape, dtype)
-            header = member.tell()
-            if math.prod(shape) * dtype.itemsize > info.file_size - header:
-                raise ValueError(f"array {name!r} declares shape {shape} of {dtype}, more than its "
-                                 f"{info.file_size - header} bytes")
-            data = member.read()
-        array = np.frombuffer(data, dtype=dtype, count=math.prod(shape), offset=0)
+            shape, fortran, dtype = _header(path, name, member, info.file_size)
+            return _array(member.read(), shape, fortran, dtype)
     except AfmFileError:
         raise
     except (ValueError, EOFError, OSError, SyntaxError, zipfile.BadZipFile, zlib.error, NotImplementedError) as error:
         raise _unreadable(path, error) from None
-    return array.reshape(shape, order="F" if fortran else "C")
 
 
 def _pixel_entry(path, archive):
