@@ -356,6 +356,26 @@ def number(x):
     return x if math.isfinite(x) else None
 
 
+def finite_json(value):
+    """``value`` with every non-finite float (NaN, inf) replaced by None, recursively: JSON has no NaN."""
+    if isinstance(value, float):
+        return value if math.isfinite(value) else None
+    if isinstance(value, dict):
+        return {key: finite_json(item) for key, item in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [finite_json(item) for item in value]
+    if hasattr(value, "dtype") and getattr(value, "shape", None) == ():  # a NumPy or JAX scalar
+        return finite_json(value.item())
+    return value
+
+
+def json_text(value) -> str:
+    """One line of strict JSON (non-finite numbers as null, which ``json.dumps`` would write as NaN)."""
+    import json
+
+    return json.dumps(finite_json(value), allow_nan=False)
+
+
 def observables_record(obs, inputs) -> dict:
     """One line's observables as the JSON object of ``simulate --json`` (``sweep --json`` lists them)."""
     rippled = bool(obs.rippled)

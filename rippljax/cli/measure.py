@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import argparse
 import csv
-import json
 import math
 import os
 import re
@@ -22,8 +21,8 @@ from ..model.limits import PIXEL_NM_RANGE, check_batch, layout_checked
 from ..model.scene import PARAMETER_RANGES
 from ..simulation import MIN_LENGTH_OVER_SIGMA
 from ..solvers.trackers import SmoothTracker
-from .common import (InputError, check_output_path, finite_float, fix_argument, flag_message, int_flag, write_outputs,
-                     write_text)
+from .common import (InputError, check_output_path, finite_float, fix_argument, flag_message, int_flag, json_text,
+                     write_outputs, write_text)
 
 #: the fitting layer's measurement schema (issue 4); lateral_force_max_nN is optional
 SCHEMA = ("F_N_nN", "v_um_s", "wavelength_nm", "wavelength_err_nm", "amplitude_nm", "amplitude_err_nm")
@@ -207,7 +206,7 @@ def _measure_one(args):
     if conditions is not None:
         print(csv_row(conditions, summary, "lateral_force_max_nN" in conditions))
     elif args.json:
-        print(json.dumps(summary))
+        print(json_text(summary))
     else:
         print(_text(summary))
     return 0
@@ -276,7 +275,7 @@ def _measure_directory(args):
         _, summary = _measure_file(args, os.path.join(args.path, name))
         results.append((name, conditions, summary))
     if args.json:
-        text = json.dumps([{**s, "conditions": c} for _, c, s in results]) + "\n"
+        text = json_text([{**s, "conditions": c} for _, c, s in results]) + "\n"
     else:
         with_force = any("lateral_force_max_nN" in c for _, c, _ in results)
         lines = [f"# rippljax measure {args.path}: one row per file, in this order: {', '.join(n for n, _, _ in results)}",
@@ -342,7 +341,7 @@ def _fit_profile(args):
     out.update({"channel": topo.channel, "units": topo.units_note, "axis": args.axis,
                 "levelling": {"line_degree": args.line_degree, "plane": args.plane}})
     if args.json:
-        print(json.dumps(out))
+        print(json_text(out))
         return 0
     print(f"{args.path}: simulator fit to {out['measured']['n_lines_used']} rippled lines at v = {args.v:g} um/s, "
           f"pile-up {args.pileup}")

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import json
 import statistics
 import time
 
@@ -15,7 +14,7 @@ from ..plotting import plot_line
 from ..regimes import THRESHOLD_TRACKER
 from ..simulation import ended_short_message
 from ..model.limits import MAX_REPEAT, layout_checked
-from .common import (InputError, add_scene_flags, check_distinct_outputs, check_output_path, int_flag,
+from .common import (InputError, add_scene_flags, check_distinct_outputs, check_output_path, int_flag, json_text,
                      observables_record, scene_and_solver, steps_set_by_hand, write_outputs)
 
 
@@ -134,7 +133,7 @@ def _simulate_command(args):
     # computed first, written last: both files or neither, each through a temporary file
     write_outputs([("--csv", args.csv, write_csv), ("--plot", args.plot, lambda path: plot_line(sim, obs, path))])
     if args.json:
-        print(json.dumps(result))
+        print(json_text(result))
     else:
         lam = f"{result['wavelength_nm']:.2f} nm" if rippled else "none (no ripples)"
         print(f"Gamma = {result['Gamma']:.4f}  wavelength = {lam}  amplitude = {result['amplitude_nm']:.4f} nm  "

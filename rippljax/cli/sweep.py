@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import json
 import math
 
 import jax
@@ -15,7 +14,7 @@ from ..model.limits import MAX_SWEEP_POINTS, check_batch, layout_checked
 from ..model.scene import validate_scene
 from ..plotting import plot_sweeps
 from ..sweeps import sweep
-from .common import (InputError, add_scene_flags, check_output_path, finite_float, flag_message, int_flag, number,
+from .common import (InputError, add_scene_flags, check_output_path, finite_float, flag_message, int_flag, json_text,
                      observables_record, scene_and_solver, steps_set_by_hand, write_outputs)
 
 #: --param name -> (Scene field, unit, figure-4 range around figure 3(a) used by ``--param all``)
@@ -148,7 +147,7 @@ def _sweep(args):
                        "numeric": _transition(x, np.asarray(obs.rippled)), "criterion": criterion})
     write_outputs([("--plot", args.plot, lambda path: plot_sweeps(panels, path))])
     if args.json:
-        print(json.dumps(records))
+        print(json_text(records))
     else:
         for panel in panels:
             marks = ", ".join(f"{c:.4g}" for c in panel["numeric"]) or "none in range"
@@ -210,7 +209,7 @@ def _critical(args):
                       "to the parameter with the others fixed (N0/N kept for N); criterion: Γ = 1/S''(0)",
     }
     if args.json:
-        print(json.dumps(out))
+        print(json_text(out))
     else:
         print(f"{value.param}_c = {value.numeric:.4g} {value.unit} (numeric, ±{value.rtol:g} relative); "
               f"criterion k < 1.406·N0/(σv) gives {value.criterion:.4g} {value.unit}")
@@ -239,7 +238,7 @@ def _regimes_command(args):
         },
     }
     if args.json:
-        print(json.dumps({k: (number(v) if isinstance(v, float) else v) for k, v in out.items()}))
+        print(json_text(out))
     else:
         print(f"Γ_c = {b.Gamma_c:.4f} (criterion {b.Gamma_c_criterion:.4f}), Γ_b = {b.Gamma_b:.4f}, "
               f"Γ_u = {b.Gamma_u:.4f} ± {b.Gamma_u_err:.4f}")
