@@ -90,6 +90,8 @@ SIMULATE = [
     (["--solver", "dynamic", "--damping", "1e-300"], "--damping"),
     (["--solver", "dynamic", "--damping", "1e-4", "--mass", "1e300"], "--mass"),
     (["--solver", "dynamic", "--damping", "1e-4", "--mass", "1e-300"], "--mass"),
+    (["--solver", "dynamic", "--damping", "1", "--mass", "5e-11"], "--mass"),  # ε/μ = 1e8: diffrax ran out of steps
+    (["--solver", "dynamic", "--damping", "1e-2", "--mass", "5e-10"], "--mass"),  # Δs·ε/μ = 2000
     (["--solver", "quasistatic", "--accuracy", "fast"], "--accuracy"),
     (["--sigma", "5", "--length", "1000", "--solver", "quasistatic"], "--length"),  # 4e7 steps
     (["--N", "1", "--N", "2"], "--N"),  # argparse kept the last one
@@ -163,6 +165,21 @@ def _umask():
     mask = os.umask(0)
     os.umask(mask)
     return mask
+
+
+def test_dynamic_tip_out_of_ode_steps_is_one_line(capsys, tmp_path, monkeypatch):
+    """Should the ODE still run out of steps inside the compiled line, the error is one line naming the flags."""
+    import rippljax.cli.simulate as sim_cli
+
+    def out_of_steps(solver, layout):
+        def line(scene):
+            raise RuntimeError("The maximum number of solver steps was reached. Try increasing `max_steps`.")
+
+        return line
+
+    monkeypatch.setattr(sim_cli, "_line_program", out_of_steps)
+    refused(capsys, ["simulate", "--length", "0.25", "--solver", "dynamic", "--damping", "1e-4", "--csv",
+                     tmp_path / "a.csv"], "--damping/--mass", "256 steps", folder=tmp_path)
 
 
 def test_write_outputs_is_all_or_nothing(tmp_path):
@@ -478,3 +495,39 @@ def test_closed_stdout_pipe_ends_quietly(profile):
     err = err.decode()
     assert "Traceback" not in err and "BrokenPipe" not in err and "Exception ignored" not in err, err
     assert proc.returncode in (0, 1)
+
+
+def test_plot_suffix_needing_a_missing_tex_is_refused(capsys, tmp_path):
+    import shutil
+
+    if shutil.which("xelatex"):
+        pytest.skip("TeX is installed: matplotlib writes .pgf here")
+    refused(capsys, ["simulate", "--length", "0.25", "--plot", tmp_path / "f.pgf"], "--plot", ".pgf", folder=tmp_path)
+
+
+# ----------------------------------------------------------------------------- the bounds are safe
+
+
+def test_corners_of_the_accepted_ranges_scale_exactly():
+    """At the corners of validate_scene's ranges (σ, k, v, heights Nσ/v), float32 gives figure 3(a)'s
+    dimensionless answer exactly: the ranges stop where float32 would start to fail (σ = 1e-20 nm gave NaN)."""
+    import rippljax as rj
+
+    solver, L = rj.SmoothTracker(), 20.0
+    layout = rj.layout_for(L, solver)
+
+    def dimensionless(sigma, k, v, scale):
+        scene = rj.make_scene(sigma_nm=sigma, k_N_m=k, v_um_s=v, N_nm_s=scale * v * 1e3 / sigma,
+                              N0_J_s=0.6 * k * sigma * v * 1e-15, length_um=L * sigma * 1e-3)
+        rj.validate_scene(scene)
+        obs = rj.observables(rj.simulate(scene, solver, layout=layout))
+        return float(obs.wavelength_nm) / sigma, float(obs.amplitude_nm) / scale, float(obs.smooth_amplitude_nm) / scale
+
+    reference = dimensionless(50.0, 2.0, 10.0, 0.5)
+    for corner in [(0.01, 1e-6, 1e-6, 1e-9), (0.01, 1e-6, 1e-6, 1e9), (0.01, 1e6, 1e6, 1e-9), (1e6, 1e-6, 1e-6, 1e-9),
+                   (1e6, 1e6, 1e-6, 1e9)]:  # (σ nm, k N/m, v µm/s, Nσ/v nm) with N <= 1e9, N0 <= 1
+        np.testing.assert_allclose(dimensionless(*corner), reference, rtol=1e-5, err_msg=str(corner))
+    with pytest.raises(ValueError, match="sigma_nm"):
+        rj.validate_scene(rj.make_scene(sigma_nm=1e-3))
+    with pytest.raises(ValueError, match="N_nm_s: the height scale"):
+        rj.validate_scene(rj.make_scene(N_nm_s=1e-30))

@@ -130,10 +130,16 @@ def add_scene_flags(p):
 
 
 def figure_suffixes() -> tuple[str, ...]:
-    """File suffixes matplotlib can write ('.png', '.pdf', '.svg', ...)."""
+    """File suffixes matplotlib can write here ('.png', '.pdf', '.svg', ...; '.pgf' only with its TeX)."""
+    import shutil
+
+    import matplotlib
     from matplotlib.backend_bases import FigureCanvasBase
 
-    return tuple("." + name for name in FigureCanvasBase.get_supported_filetypes())
+    names = list(FigureCanvasBase.get_supported_filetypes())
+    if "pgf" in names and shutil.which(matplotlib.rcParams.get("pgf.texsystem", "xelatex")) is None:
+        names.remove("pgf")  # the pgf backend runs TeX to measure the text
+    return tuple("." + name for name in names)
 
 
 def _same_file(a, b) -> bool:
@@ -190,7 +196,7 @@ def write_outputs(outputs) -> None:
     to a temporary file beside its target (same suffix, so matplotlib picks the
     format), and the temporaries are renamed onto the targets only when all
     writes succeeded: a failure leaves every target as it was, and no
-    temporary behind. An OSError becomes an InputError naming the flag.
+    temporary behind. A failed write becomes an InputError naming the flag.
     """
     staged = []
     try:
@@ -204,6 +210,9 @@ def write_outputs(outputs) -> None:
                 write(temporary)
             except OSError as error:
                 raise InputError(f"{flag}: cannot write {path!r} ({error.strerror or error})") from None
+            except Exception as error:  # noqa: BLE001 - e.g. a matplotlib backend that cannot run here
+                text = " ".join(str(error).split())[:200]
+                raise InputError(f"{flag}: cannot write {path!r} ({type(error).__name__}: {text})") from None
         for flag, path, temporary in staged:
             try:
                 os.replace(temporary, path)
@@ -245,9 +254,15 @@ DYNAMIC_EPSILON = (5e-4, 1e2)
 DYNAMIC_MU = (1e-6, 1.0)
 
 
-def _check_dynamic_tip(args):
+#: The inertial tip's velocity relaxes at the rate ε/μ per unit s, which Tsit5 must resolve:
+#: Δs·ε/μ support-step units of it per step. Measured (figure 3(a), Δs σ/50, 256 ODE steps
+#: allowed per support step): 200 and 500 run, 2000 ran out of steps.
+MAX_STIFFNESS = 500.0
+
+
+def _check_dynamic_tip(args, support_step):
     if not all(math.isfinite(x) and x > 0 for x in (args.k, args.v, args.sigma)):
-        return  # reported below by the scene's own checks
+        return  # reported by the scene's own checks
     epsilon = args.damping * args.v * 1e3 / (args.k * args.sigma)
     lo, hi = DYNAMIC_EPSILON
     if not lo <= epsilon <= hi:
@@ -260,6 +275,11 @@ def _check_dynamic_tip(args):
         if not lo <= mu <= hi:
             raise InputError(f"--mass: μ = m v²/(kσ²) = {mu:.3g} lies outside [{lo:g}, {hi:g}]"
                              + (" (leave --mass out for the overdamped tip)" if mu < lo else ""))
+        if support_step * epsilon / mu > MAX_STIFFNESS:
+            raise InputError(f"--mass: the tip's velocity relaxes {epsilon / mu:.3g} times per σ of support "
+                             f"(ε/μ = {epsilon:.3g}/{mu:.3g}), too stiff for a support step of {support_step:.3g}σ "
+                             f"(at most {MAX_STIFFNESS:g} per step); use a larger --mass, a smaller --damping or "
+                             "a smaller --support-step")
 
 
 def scene_and_solver(args, *, record=False):
@@ -294,8 +314,6 @@ def scene_and_solver(args, *, record=False):
         raise InputError(f"--damping: must be a positive number of N·s/m, got {args.damping}")
     if dynamic and args.mass is not None and not (math.isfinite(args.mass) and args.mass > 0):
         raise InputError(f"--mass: must be a positive number of kg, got {args.mass}")
-    if dynamic:
-        _check_dynamic_tip(args)
     cls = rj.DynamicTip if dynamic else rj.SOLVERS[args.solver]
     preset = getattr(args, "accuracy", None)
     if preset is not None and args.solver == "quasistatic":
@@ -318,6 +336,7 @@ def scene_and_solver(args, *, record=False):
             )
     resolution = dict(support_step=step_nm / sigma, grid_step=grid_nm / sigma)
     if dynamic:
+        _check_dynamic_tip(args, resolution["support_step"])
         solver = rj.DynamicTip(gamma_N_s_m=args.damping, mass_kg=args.mass, **resolution)
     else:
         newton = getattr(default, "newton_iterations", None)

@@ -47,8 +47,9 @@ def build_parser():
 BATCHED_COMMANDS = ("sweep", "critical", "regimes")
 
 
-#: Loggers of the numerical libraries, held at ERROR while a command runs (JAX's backend
-#: notes, matplotlib's font-cache and config notes are noise on a user's terminal).
+#: Loggers of the numerical libraries, held at CRITICAL while a command runs (JAX's backend
+#: notes, matplotlib's font-cache and config notes are noise on a user's terminal, and so is
+#: the traceback JAX logs when a callback fails: the command reports that error in one line).
 QUIET_LOGGERS = ("jax", "jax._src.xla_bridge", "absl", "matplotlib", "equinox", "diffrax")
 
 
@@ -59,7 +60,7 @@ def quiet_libraries():
     Warnings (RuntimeWarning of NumPy, JAX's UserWarnings, matplotlib's) are
     dropped, floating-point errors of NumPy are not reported (the commands check
     their results: a non-finite value is refused or printed as null), the
-    libraries' loggers are held at ERROR, and XLA's C++ log at errors, before
+    libraries' loggers are held at CRITICAL, and XLA's C++ log at errors, before
     its backend starts.
     """
     os.environ.setdefault("TF_CPP_MIN_LOG_LEVEL", "2")
@@ -68,7 +69,7 @@ def quiet_libraries():
     with warnings.catch_warnings(), np.errstate(all="ignore"):
         warnings.simplefilter("ignore")
         for logger in loggers:
-            logger.setLevel(logging.ERROR)
+            logger.setLevel(logging.CRITICAL)
         try:
             yield
         finally:

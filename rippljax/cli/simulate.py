@@ -100,7 +100,15 @@ def _simulate_command(args):
         return sim, obs, False
 
     t0 = time.perf_counter()
-    sim, obs, refined = run_refined()
+    try:
+        sim, obs, refined = run_refined()
+    except Exception as error:  # noqa: BLE001 - diffrax's step budget, raised from inside the compiled line
+        if "maximum number of solver steps" not in str(error):
+            raise
+        remedy = ("a larger --damping" if args.mass is None else "a larger --mass, a smaller --damping")
+        raise InputError(f"--damping/--mass: the dynamic tip's ODE needed more than {solver.max_ode_steps} steps in "
+                         f"a support step (too stiff here: the pit's curvature grows with Γ); use {remedy} or a "
+                         "smaller --support-step") from None
     first = time.perf_counter() - t0
     if not bool(sim.complete):
         raise InputError(f"--length: {ended_short_message(f'the {args.length:g} µm line')}")
