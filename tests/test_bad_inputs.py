@@ -297,6 +297,8 @@ def test_measure_outputs_never_overwrite_inputs(capsys, profile, tmp_path):
     table = folder / "conditions.csv"
     table.write_text("file,F_N_nN,v_um_s\na.csv,100,10\n")
     refused(capsys, ["measure", folder, "--output", table, "--force"], "--output", "conditions table")
+    refused(capsys, ["measure", folder, "--conditions", table, "--name-pattern", "(?P<F_N_nN>x)(?P<v_um_s>y)"],
+            "--name-pattern", "--conditions")
     assert table.read_text() == "file,F_N_nN,v_um_s\na.csv,100,10\n"
     out = tmp_path / "rows.csv"
     code, _, err = run(capsys, "measure", folder, "--output", out)

@@ -239,6 +239,9 @@ def _measure_directory(args):
     if args.csv_row is not None:
         raise InputError("--csv-row: applies to one file; a directory takes its conditions from "
                          "--conditions or --name-pattern")
+    if args.conditions is not None and args.name_pattern is not None:
+        raise InputError("--name-pattern: conflicts with --conditions (the table gives each file's conditions); "
+                         "give one of them")
     table_path = args.conditions or os.path.join(args.path, CONDITIONS_FILE)
     check_output_path("--output", args.output, args.force, inputs=[("the conditions table", table_path)])
     pattern = None
