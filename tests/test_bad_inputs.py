@@ -533,3 +533,20 @@ def test_corners_of_the_accepted_ranges_scale_exactly():
         rj.validate_scene(rj.make_scene(sigma_nm=1e-3))
     with pytest.raises(ValueError, match="N_nm_s: the height scale"):
         rj.validate_scene(rj.make_scene(N_nm_s=1e-30))
+
+
+def test_validate_scene_checks_every_point_of_a_batch():
+    """validate_scene on a scene whose fields are arrays (a sweep's points) names the first bad point."""
+    import rippljax as rj
+
+    scene = rj.make_scene()
+    rj.validate_scene(scene.replace(k_N_m=np.linspace(0.8, 3.0, 64), N0_J_s=np.linspace(0.0, 1e-12, 64)))
+    for changes, message in [
+        (dict(N_nm_s=np.array([100.0, 2e9])), "N_nm_s: 2e+09 is outside"),
+        (dict(k_N_m=np.array([1.0, -1.0])), "k_N_m: must be positive, got -1.0"),
+        (dict(v_um_s=np.array([[10.0, np.nan]])), "v_um_s: must be a finite number"),
+        (dict(N_nm_s=np.array([0.0, 1e-30])), "N_nm_s: the height scale"),
+        (dict(N0_J_s=np.array([0.6e-12, 0.9]), k_N_m=np.array([2.0, 1e-6])), "N0_J_s: Γ"),
+    ]:
+        with pytest.raises(ValueError, match=message.replace("(", r"\(").replace("+", r"\+")):
+            rj.validate_scene(scene.replace(**changes))

@@ -12,6 +12,7 @@ import dataclasses
 import math
 
 import equinox as eqx
+import numpy as np
 
 from .kernel import alpha_1d, alpha_3d
 
@@ -170,7 +171,10 @@ def validate_scene(scene: Scene) -> None:
     :data:`PARAMETER_RANGES`, Γ at most :data:`MAX_GAMMA`, the height scale
     Nσ/v inside :data:`HEIGHT_SCALE_NM`, α in [0, 1). The line's size (L/σ at
     the solver's steps) is checked by :func:`rippljax.model.limits.layout_checked`.
-    Works on concrete values only (call it before tracing).
+    Works on concrete values only (call it before tracing); a field may be an
+    array (a batch of scenes, e.g. every point of a sweep: ``scene.replace(
+    N_nm_s=grid, ...)``), and then every element is checked and the first bad
+    one reported.
     """
     checks = [
         ("sigma_nm", True),
@@ -182,27 +186,32 @@ def validate_scene(scene: Scene) -> None:
     ]
     values = {}
     for name, strictly_positive in checks:
-        value = float(getattr(scene, name))  # as given: float32 would turn 1e-300 into 0 and 1e300 into inf
-        if not math.isfinite(value):
-            raise ValueError(f"{name}: must be a finite number, got {value}")
-        if strictly_positive and value <= 0:
-            raise ValueError(f"{name}: must be positive, got {value}")
-        if not strictly_positive and value < 0:
-            raise ValueError(f"{name}: must not be negative, got {value}")
+        # float64, as given: float32 would turn 1e-300 into 0 and 1e300 into inf
+        array = np.asarray(getattr(scene, name), dtype=np.float64)
         lo, hi = PARAMETER_RANGES.get(name, (0.0, math.inf))
-        if not lo <= value <= hi:
-            raise ValueError(f"{name}: {value:g} is outside the accepted range [{lo:g}, {hi:g}]")
-        values[name] = value
-    alpha = float(scene.alpha)
-    if not math.isfinite(alpha) or not ALPHA_RANGE[0] <= alpha < ALPHA_RANGE[1]:
-        raise ValueError(f"alpha: must be a finite number in [0, 1), got {alpha}")
+        for bad, problem in (
+            (~np.isfinite(array), "must be a finite number, got {value}"),
+            (array <= 0 if strictly_positive else array < 0,
+             "must be positive, got {value}" if strictly_positive else "must not be negative, got {value}"),
+            ((array < lo) | (array > hi), "{value:g} is outside the accepted range " + f"[{lo:g}, {hi:g}]"),
+        ):
+            if np.any(bad):
+                value = float(array[bad].flat[0])
+                raise ValueError(f"{name}: " + problem.format(value=value))
+        values[name] = array
+    alpha = np.asarray(scene.alpha, dtype=np.float64)
+    if not np.all(np.isfinite(alpha) & (alpha >= ALPHA_RANGE[0]) & (alpha < ALPHA_RANGE[1])):
+        value = float(alpha[~(np.isfinite(alpha) & (alpha >= 0) & (alpha < 1))].flat[0]) if alpha.ndim else float(alpha)
+        raise ValueError(f"alpha: must be a finite number in [0, 1), got {value}")
     gamma = values["N0_J_s"] * 1e15 / (values["k_N_m"] * values["sigma_nm"] * values["v_um_s"])
-    if not gamma <= MAX_GAMMA:
-        raise ValueError(f"N0_J_s: Γ = N0/(kσv) = {gamma:.3g} exceeds {MAX_GAMMA:g} (permanent stick sets in "
+    if not np.all(gamma <= MAX_GAMMA):
+        value = float(np.max(gamma))
+        raise ValueError(f"N0_J_s: Γ = N0/(kσv) = {value:.3g} exceeds {MAX_GAMMA:g} (permanent stick sets in "
                          "at Γ ≈ 2); check the units of N0 (J/s), k, σ and v")
-    if values["N_nm_s"] > 0:
-        scale = values["N_nm_s"] * values["sigma_nm"] / (values["v_um_s"] * 1e3)
-        lo, hi = HEIGHT_SCALE_NM
-        if not lo <= scale <= hi:
-            raise ValueError(f"N_nm_s: the height scale Nσ/v = {scale:.3g} nm is outside [{lo:g}, {hi:g}] nm; "
-                             "check the units of N (nm/s), σ (nm) and v (µm/s)")
+    scale = values["N_nm_s"] * values["sigma_nm"] / (values["v_um_s"] * 1e3)
+    lo, hi = HEIGHT_SCALE_NM
+    outside = (values["N_nm_s"] > 0) & ((scale < lo) | (scale > hi))
+    if np.any(outside):
+        value = float(np.broadcast_to(scale, outside.shape)[outside].flat[0])
+        raise ValueError(f"N_nm_s: the height scale Nσ/v = {value:.3g} nm is outside [{lo:g}, {hi:g}] nm; "
+                         "check the units of N (nm/s), σ (nm) and v (µm/s)")
