@@ -550,3 +550,8 @@ def test_validate_scene_checks_every_point_of_a_batch():
     ]:
         with pytest.raises(ValueError, match=message.replace("(", r"\(").replace("+", r"\+")):
             rj.validate_scene(scene.replace(**changes))
+
+
+def test_an_absurd_sigma_is_named_before_the_length_it_spoils(capsys):
+    refused(capsys, ["simulate", "--length", "0.25", "--sigma", "1e308"], "--sigma: 1e+308 is outside")
+    refused(capsys, ["sweep", "--param", "k", "--from", "1", "--to", "2", "--sigma", "1e308"], "--sigma")

@@ -11,12 +11,11 @@ import math
 import os
 import re
 import sys
-import tempfile
 
 import rippljax as rj
 
 from ..model.limits import layout_checked
-from ..model.scene import validate_scene
+from ..model.scene import PARAMETER_RANGES, validate_scene
 from ..presets import ACCURACY_PRESETS, DYNAMIC_ACCURACY_PRESETS
 from ..simulation import MIN_LENGTH_OVER_SIGMA
 
@@ -298,6 +297,11 @@ def scene_and_solver(args, *, record=False):
             raise InputError(f"{flag}: must not be negative, got {values[flag]}")
     if args.alpha is not None and not 0 <= args.alpha < 1:
         raise InputError(f"--alpha: must lie in [0, 1) (1/2: 1D, 0.198: 3D), got {args.alpha}")
+    for flag, field in (("--sigma", "sigma_nm"), ("--k", "k_N_m"), ("--v", "v_um_s"), ("--N", "N_nm_s"),
+                        ("--N0", "N0_J_s")):
+        lo, hi = PARAMETER_RANGES[field]
+        if not lo <= values[flag] <= hi:  # before any quantity is formed from it
+            raise InputError(f"{flag}: {values[flag]:g} is outside the accepted range [{lo:g}, {hi:g}]")
 
     sigma = args.sigma
     if args.length * 1e3 / sigma < MIN_LENGTH_OVER_SIGMA:
