@@ -179,7 +179,7 @@ class Model:
         self.solver = rj.SmoothTracker() if solver is None else solver
         L = data.line_length_nm
         self.length_nm = L
-        self.layout = rj.layout_for(L / sigma_min_nm, self.solver)
+        self.layout = rj.layout_for(L / sigma_min_nm, self.solver, where="sigma_nm")
         lo, hi = data.trim * L, (1.0 - data.trim) * L
         xs = np.linspace(lo, hi, MODEL_POINTS)
         t = np.linspace(-1.0, 1.0, MODEL_POINTS)

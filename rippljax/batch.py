@@ -27,6 +27,7 @@ from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
 from .line_observables import observables
 from .model import groups
+from .model.limits import check_batch
 from .model.scene import Scene
 from .simulation import ended_short_message, layout_for, simulate
 from .solvers.smooth import SmoothTracker
@@ -91,10 +92,12 @@ def _run_chunk(base: Scene, keys, n0_per_gamma, tau_per_key, program, solver, la
 class _ChunkRunner:
     """One vmapped program for a given (L/σ, chunk size), its batch sharded over a device mesh."""
 
-    def __init__(self, scene: Scene, solver, L_over_sigma: float, chunk: int, mesh: Mesh, program, layout=None):
+    def __init__(self, scene: Scene, solver, L_over_sigma: float, chunk: int, mesh: Mesh, program, layout=None,
+                 n_lines: int = 1):
         # one layout per line length, unless the caller fixes one for every length (the grid stretches)
         self.lane_length = layout is not None
         self.layout = layout_for(L_over_sigma, solver) if layout is None else layout
+        check_batch(self.layout, n_lines, chunk)
         self.sharding = NamedSharding(mesh, PartitionSpec("batch"))
         self.chunk = chunk
         self.solver = solver
@@ -223,7 +226,7 @@ def run_lines(
         chunk = min(chunk_size, len(rows))
         chunk = n_devices * math.ceil(chunk / n_devices)  # each device gets an equal share
         runner = _ChunkRunner(scene, solver, float(unique[rows[0], 1] if L is None else L), chunk, mesh, program,
-                              layout)
+                              layout, n_lines=len(rows))
         for start in range(0, len(rows), chunk):
             part = rows[start:start + chunk]
             parts.append(runner(unique[part]))

@@ -31,7 +31,6 @@ import numpy as np
 
 from .model.kernel import kernel
 from .model.scene import Scene
-from .solvers.smooth import SmoothTracker
 from .batch import simulate_dimensionless
 
 #: Parameters with a critical value, and their units.
@@ -41,11 +40,9 @@ REGIME_LINE = 400.0
 #: Line lengths (σ) of the ladder above Γ_c and of the runs near Γ_u.
 LADDER_LINE = 1000.0
 UPPER_EDGE_LINE = 3000.0
-#: The tracker that brackets Γ_c unless one is given. The onset of slips is where the
-#: support step biases the answer most: on 200σ, Γ_c comes out 0.5649 at the default
-#: Δs 0.2σ against 0.5568 at 0.02σ (the exact quasistatic tracker: 0.5564-0.5568),
-#: and 0.5561 at Δs 0.05σ.
-THRESHOLD_TRACKER = SmoothTracker(support_step=0.05, grid_step=0.1, newton_iterations=1)
+#: Finest relative bracket of a critical Γ: below it the bracket is under float32's
+#: resolution of the lines' Γ, and each halving of it costs a round of lines.
+MIN_RTOL = 1e-5
 
 
 def kernel_centre_curvature(alpha) -> float:
@@ -84,9 +81,14 @@ def critical_gamma(
     """Bracket (lo, hi) of the lower critical Γ: no ripples at lo, ripples at hi, hi/lo − 1 ≤ rtol.
 
     The scene sets α; the line is the scene's unless ``length_over_sigma`` is given;
-    without a solver, :data:`THRESHOLD_TRACKER` runs the lines.
+    without a solver, the default :class:`~rippljax.SmoothTracker` runs the lines (the same
+    lines every other entry point runs, so a sweep's transition and Γ_c agree).
     """
-    solver = THRESHOLD_TRACKER if solver is None else solver
+    if not MIN_RTOL <= rtol < 0.5:
+        raise ValueError(f"rtol: must lie in [{MIN_RTOL:g}, 0.5) (finer brackets are below float32's resolution of Γ), "
+                         f"got {rtol}")
+    if int(batch) < 1:
+        raise ValueError(f"batch: must be at least 1, got {batch}")
     L = float(scene.length_over_sigma) if length_over_sigma is None else float(length_over_sigma)
     lo, hi = bracket
     ends = _run(scene, np.array([lo, hi]), L, solver, progress)["rippled"]
@@ -129,6 +131,8 @@ def critical_value(scene: Scene, param: str, *, solver=None, rtol: float = 1e-3,
     """Numeric critical N, v or k of ``scene`` (the others fixed; N0/N kept for N) and the criterion's."""
     if param not in CRITICAL_UNITS:
         raise ValueError(f"param: expected one of {', '.join(CRITICAL_UNITS)}, got {param!r}")
+    if param == "N" and float(scene.N_nm_s) <= 0:
+        raise ValueError("N_nm_s: must be positive for a critical N (N0 follows N at the scene's N0/N)")
     if float(scene.Gamma) <= 0:
         raise ValueError("N0_J_s: must be positive to have a critical value (Γ = 0 never ripples)")
     lo, hi = critical_gamma(scene, solver=solver, rtol=rtol, batch=batch)

@@ -16,6 +16,7 @@ import jax
 import jax.numpy as jnp
 
 from .model import groups
+from .model.limits import check_layout, check_line
 from .model.scene import Scene, validate_scene
 from .solvers.base import AbstractTipSolver, Line
 from .solvers.field import Fields, grid_origin, grid_spacing
@@ -74,13 +75,21 @@ def concrete_length_over_sigma(scene: Scene) -> float:
     return value
 
 
-def layout_for(length_over_sigma: float, solver: AbstractTipSolver | None = None) -> Layout:
+def layout_for(length_over_sigma: float, solver: AbstractTipSolver | None = None, *, where: str = "length_um",
+               nodes_where: str | None = None, steps_where: str | None = None) -> Layout:
     """The static array sizes of a line of ``length_over_sigma`` with ``solver`` (default :class:`SmoothTracker`).
 
     Fix them when the line length or σ is traced (``jax.grad`` with respect to
     σ, a ``vmap`` over lengths): pass the result as ``simulate(..., layout=...)``.
+    Raises ValueError, naming ``where`` (or ``nodes_where``/``steps_where`` for
+    too many grid nodes or steps), when the line exceeds the resource bounds of
+    :mod:`rippljax.model.limits`: checked before anything is allocated or compiled.
     """
-    return (SmoothTracker() if solver is None else solver).layout(length_over_sigma)
+    solver = SmoothTracker() if solver is None else solver
+    L = check_line(length_over_sigma, solver, where=where, nodes_where=nodes_where, steps_where=steps_where)
+    layout = solver.layout(L)
+    check_layout(layout, where=where, nodes_where=nodes_where, steps_where=steps_where)
+    return layout
 
 
 def ended_short_message(what: str) -> str:
@@ -112,9 +121,9 @@ def simulate(scene: Scene, solver: AbstractTipSolver | None = None, *, layout: L
     """
     solver = SmoothTracker() if solver is None else solver
     validate_scene(scene)
-    solver.validate()
+    solver.validate(scene)
     if layout is None:
-        layout = solver.layout(concrete_length_over_sigma(scene))
+        layout = layout_for(concrete_length_over_sigma(scene), solver)
     sim = _simulate(scene, solver, layout)
     if throw:
         try:

@@ -24,6 +24,10 @@ from fitting.plot import plot_fit
 from .common import InputError, check_output_path, fix_argument
 
 
+#: Starting points of a fit, at most: each is optimised at once (vmap); 1000 already take minutes.
+MAX_STARTS = 1000
+
+
 def add_parser(subparsers):
     p = subparsers.add_parser(
         "fit",
@@ -123,8 +127,8 @@ def _not_converged_line(result):
 
 def run(args) -> int:
     _check_plot_path(args.plot, args.force)
-    if args.starts < 1:
-        raise InputError(f"--starts: must be >= 1, got {args.starts}")
+    if not 1 <= args.starts <= MAX_STARTS:
+        raise InputError(f"--starts: must be 1 to {MAX_STARTS}, got {args.starts}")
     try:
         series = read_series(args.file)
     except MeasurementError as error:

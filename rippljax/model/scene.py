@@ -191,11 +191,38 @@ def figure_3(panel: str = "a", **overrides) -> Scene:
     return make_scene(**params)
 
 
+#: Accepted range of each parameter, in its unit (far outside any AFM experiment; inside,
+#: every quantity the solver forms stays well within float32: σ 5-500 nm, v 0.1-100 µm/s,
+#: k 0.05-50 N/m and N to 1e4 nm/s are tested). Outside them float32 under- or overflows
+#: and observables come out NaN or wrong (σ = 1e-20 nm: NaN amplitude; N = 1e-30 nm/s: a
+#: smooth amplitude of 1e-15 nm where 1e-32 was due).
+PARAMETER_RANGES = {
+    "sigma_nm": (1e-2, 1e6),
+    "k_N_m": (1e-6, 1e6),
+    "v_um_s": (1e-6, 1e6),
+    "N_nm_s": (0.0, 1e9),
+    "N0_J_s": (0.0, 1.0),
+}
+#: Γ = N0/(kσv) up to this (Γ above ≈ 2 is permanent stick; tested to 1e30 in float32).
+MAX_GAMMA = 1e12
+#: The height scale Nσ/v (nm) of a line with N > 0: heights are this times W/Γ = O(1).
+HEIGHT_SCALE_NM = (1e-9, 1e9)
+#: The pile-up factor α: 1/2 (1D) conserves volume, eq. (4) gives 0.198 (3D).
+ALPHA_RANGE = (0.0, 1.0)
+
+
 def validate_scene(scene: Scene) -> None:
     """Raise ValueError naming the first parameter that is not physical.
 
-    Checks the concrete values only: a value traced by ``jit``, ``vmap`` or
-    ``grad`` is skipped here (``rippljax.simulate`` checks those inside the program).
+    Finite, positive (σ, k, v, length) or non-negative (N, N0), inside
+    :data:`PARAMETER_RANGES`, Γ at most :data:`MAX_GAMMA`, the height scale
+    Nσ/v inside :data:`HEIGHT_SCALE_NM`, α in [0, 1); τ positive, an initial
+    surface finite on increasing x. The line's size (L/σ at the solver's steps)
+    is checked by the solver's layout. A field may be an array (a batch of
+    scenes, e.g. every point of a sweep: ``scene.replace(N_nm_s=grid, ...)``),
+    and then every element is checked and the first bad one reported. Values
+    traced by ``jit``, ``vmap`` or ``grad`` are skipped (``rippljax.simulate``
+    cannot read them).
     """
     checks = [
         ("sigma_nm", True),
@@ -205,26 +232,48 @@ def validate_scene(scene: Scene) -> None:
         ("N_nm_s", False),
         ("N0_J_s", False),
     ]
+    values = {}
     for name, strictly_positive in checks:
-        values = _concrete(getattr(scene, name))
-        if values is None:
+        # float64, as given: float32 would turn 1e-300 into 0 and 1e300 into inf
+        array = _concrete(getattr(scene, name))
+        if array is None:
             continue
-        bad = ~np.isfinite(values) | ((values <= 0) if strictly_positive else (values < 0))
-        if bad.any():
-            value = float(values[bad][0])
-            if not math.isfinite(value):
-                raise ValueError(f"{name}: must be a finite number, got {value}")
-            raise ValueError(f"{name}: must be {'positive' if strictly_positive else 'non-negative'}, got {value}")
-    _validate_effects(scene)
+        lo, hi = PARAMETER_RANGES.get(name, (0.0, math.inf))
+        for bad, problem in (
+            (~np.isfinite(array), "must be a finite number, got {value}"),
+            (array <= 0 if strictly_positive else array < 0,
+             "must be positive, got {value}" if strictly_positive else "must not be negative, got {value}"),
+            ((array < lo) | (array > hi), "{value:g} is outside the accepted range " + f"[{lo:g}, {hi:g}]"),
+        ):
+            if np.any(bad):
+                value = float(array[bad].flat[0])
+                raise ValueError(f"{name}: " + problem.format(value=value))
+        values[name] = array
     alpha = _concrete(scene.alpha)
-    if alpha is not None and not np.all(np.isfinite(alpha) & (alpha >= 0)):
-        raise ValueError(f"alpha: must be a finite number >= 0, got {float(alpha[~(np.isfinite(alpha) & (alpha >= 0))][0])}")
+    if alpha is not None and not np.all(np.isfinite(alpha) & (alpha >= ALPHA_RANGE[0]) & (alpha < ALPHA_RANGE[1])):
+        value = float(alpha[~(np.isfinite(alpha) & (alpha >= 0) & (alpha < 1))].flat[0]) if alpha.ndim else float(alpha)
+        raise ValueError(f"alpha: must be a finite number in [0, 1), got {value}")
+    if all(n in values for n in ("N0_J_s", "k_N_m", "sigma_nm", "v_um_s")):
+        gamma = values["N0_J_s"] * 1e15 / (values["k_N_m"] * values["sigma_nm"] * values["v_um_s"])
+        if not np.all(gamma <= MAX_GAMMA):
+            value = float(np.max(gamma))
+            raise ValueError(f"N0_J_s: Γ = N0/(kσv) = {value:.3g} exceeds {MAX_GAMMA:g} (permanent stick sets in "
+                             "at Γ ≈ 2); check the units of N0 (J/s), k, σ and v")
+    if all(n in values for n in ("N_nm_s", "sigma_nm", "v_um_s")):
+        scale = values["N_nm_s"] * values["sigma_nm"] / (values["v_um_s"] * 1e3)
+        lo, hi = HEIGHT_SCALE_NM
+        outside = (values["N_nm_s"] > 0) & ((scale < lo) | (scale > hi))
+        if np.any(outside):
+            value = float(np.broadcast_to(scale, outside.shape)[outside].flat[0])
+            raise ValueError(f"N_nm_s: the height scale Nσ/v = {value:.3g} nm is outside [{lo:g}, {hi:g}] nm; "
+                             "check the units of N (nm/s), σ (nm) and v (µm/s)")
+    _validate_effects(scene)
 
 
 def _concrete(value):
-    """A parameter's values as a flat float64 array, or None when they are traced."""
+    """A parameter's values as a float64 array (as given), or None when they are traced."""
     try:
-        return np.asarray(value, dtype=np.float64).reshape(-1)
+        return np.asarray(value, dtype=np.float64)
     except (jax.errors.ConcretizationTypeError, jax.errors.TracerArrayConversionError, TypeError):
         return None
 
@@ -234,19 +283,20 @@ def _validate_effects(scene: Scene) -> None:
     if scene.indentation_tau_s is not None:
         tau = _concrete(scene.indentation_tau_s)
         if tau is not None and not np.all(np.isfinite(tau) & (tau > 0)):
-            raise ValueError(f"indentation_tau_s: must be a positive number of seconds, got {float(tau[~(np.isfinite(tau) & (tau > 0))][0])}")
+            value = float(tau[~(np.isfinite(tau) & (tau > 0))].flat[0]) if tau.ndim else float(tau)
+            raise ValueError(f"indentation_tau_s: must be a positive number of seconds, got {value}")
     surface = scene.initial_surface
     if surface is None:
         return
     x, h = _concrete(surface.x_nm), _concrete(surface.height_nm)
     if x is None or h is None:
         return
-    if np.shape(surface.x_nm)[-1:] != np.shape(surface.height_nm)[-1:] or x.size < 2:
+    if x.shape[-1:] != h.shape[-1:] or x.shape[-1] < 2:
         raise ValueError(f"initial_surface: x_nm and height_nm need the same length (>= 2), got "
-                         f"{np.shape(surface.x_nm)} and {np.shape(surface.height_nm)}")
-    if not np.all(np.isfinite(x)) or not np.all(np.isfinite(h)):
-        bad = "x_nm" if not np.all(np.isfinite(x)) else "height_nm"
-        raise ValueError(f"initial_surface: {bad} must be finite (a NaN or inf at index "
-                         f"{int(np.argmax(~np.isfinite(x if bad == 'x_nm' else h)))})")
-    if np.any(np.diff(np.asarray(surface.x_nm, np.float64), axis=-1) <= 0):
+                         f"{x.shape} and {h.shape}")
+    for name, array in (("x_nm", x), ("height_nm", h)):
+        if not np.all(np.isfinite(array)):
+            raise ValueError(f"initial_surface: {name} must be finite (a NaN or inf at index "
+                             f"{int(np.argmax(~np.isfinite(array.reshape(-1))))})")
+    if np.any(np.diff(x, axis=-1) <= 0):
         raise ValueError("initial_surface: x_nm must increase strictly")

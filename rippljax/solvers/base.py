@@ -81,5 +81,5 @@ class AbstractTipSolver(eqx.Module):
     def slips(self, state) -> SlipLog:
         """The slips so far."""
 
-    def validate(self) -> None:
-        """ValueError naming the first bad setting (concrete values only); nothing to check by default."""
+    def validate(self, scene: Scene | None = None) -> None:
+        """ValueError naming the first bad setting for ``scene`` (concrete values only); nothing by default."""

@@ -78,6 +78,17 @@ WINDOW_AHEAD = KERNEL_REACH + 1.5
 DEPOSIT_REACH = KERNEL_REACH + 0.5
 
 ODE_SOLVERS = ("kvaerno5", "tsit5")
+#: The dimensionless damping ε = γv/(kσ) and inertia μ = m v²/(kσ²) accepted
+#: (docs/sections/dynamic.md): toward ε = 1e-3 (tested) the ODE turns stiff, its cost grows as 1/ε and
+#: diffrax's step budget per support step runs out; below μ = 1e-6 the tip is the overdamped
+#: one (μ = 1e-5 matches it to 0.1 %) and a stiff ODE; above ε = 100 or μ = 1 it lags or
+#: rings over tens of σ, far from any measured tip.
+EPSILON_RANGE = (5e-4, 1e2)
+MU_RANGE = (1e-6, 1.0)
+#: The inertial tip's velocity relaxes at the rate ε/μ per unit s, which Tsit5 must resolve:
+#: Δs·ε/μ support-step units of it per step. Measured (figure 3(a), Δs σ/50, 256 ODE steps
+#: allowed per support step): 200 and 500 run, 2000 ran out of steps.
+MAX_STIFFNESS = 500.0
 
 
 class DynamicState(eqx.Module):
@@ -174,8 +185,11 @@ class DynamicTip(AbstractTipSolver):
     def step(self, line: Line, layout: Layout, state: DynamicState):
         return _step(self, line, layout, state)
 
-    def validate(self) -> None:
-        """ValueError naming the first bad parameter (concrete values only; traced ones pass)."""
+    def validate(self, scene: Scene | None = None) -> None:
+        """ValueError naming the first bad parameter (concrete values only; traced ones pass).
+
+        With ``scene``, also the dimensionless ε and μ it gives and the inertial tip's stiffness.
+        """
         checks = [("gamma_N_s_m", self.gamma_N_s_m)]
         if self.mass_kg is not None:
             checks.append(("mass_kg", self.mass_kg))
@@ -206,6 +220,32 @@ class DynamicTip(AbstractTipSolver):
             # measured: in float32 its Newton iterations miss the tolerances and every
             # other step is rejected (50 000 rejections on a 40σ line at ε = 0.01)
             raise ValueError("ode_solver: 'kvaerno5' needs float64 (jax_enable_x64); use 'tsit5' in float32")
+        if scene is not None:
+            self._validate_numbers(scene)
+
+    def _validate_numbers(self, scene: Scene) -> None:
+        try:
+            epsilon = float(self.epsilon(scene))
+            mu = None if self.mass_kg is None else float(self.mu(scene))
+        except (jax.errors.ConcretizationTypeError, TypeError):
+            return
+        if not math.isfinite(epsilon):
+            return  # the scene's own checks name the parameter
+        lo, hi = EPSILON_RANGE
+        if not lo <= epsilon <= hi:
+            k, sigma, v = float(scene.k_N_m), float(scene.sigma_nm), float(scene.v_um_s)
+            raise ValueError(f"gamma_N_s_m: ε = γv/(kσ) = {epsilon:.3g} lies outside [{lo:g}, {hi:g}] "
+                             f"(γ from {lo * k * sigma / (v * 1e3):.3g} to {hi * k * sigma / (v * 1e3):.3g} N·s/m here)")
+        if mu is not None:
+            lo, hi = MU_RANGE
+            if not lo <= mu <= hi:
+                raise ValueError(f"mass_kg: μ = m v²/(kσ²) = {mu:.3g} lies outside [{lo:g}, {hi:g}]"
+                                 + (" (leave the mass out for the overdamped tip)" if mu < lo else ""))
+            if self.support_step * epsilon / mu > MAX_STIFFNESS:
+                raise ValueError(f"mass_kg: the tip's velocity relaxes {epsilon / mu:.3g} times per σ of support "
+                                 f"(ε/μ = {epsilon:.3g}/{mu:.3g}), too stiff for a support step of "
+                                 f"{self.support_step:.3g}σ (at most {MAX_STIFFNESS:g} per step); use a larger mass, "
+                                 "a smaller damping or a smaller support step")
 
 
 def _ode_solver(name):

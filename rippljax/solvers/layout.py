@@ -24,12 +24,6 @@ CHUNK = 64
 #: slips come ≈ 6σ apart. A line that still runs out of room ends short, and
 #: ``Simulation.complete`` says so.
 MIN_FOLD_SPACING = 4.0
-#: Largest grid (nodes) and scan (steps) a line may have: beyond them one line needs
-#: more than ≈ 100 MB of fields or more than ≈ 1 min of stepping on one CPU core.
-MAX_NODES = 4_000_000
-MAX_STEPS = 10_000_000
-
-
 class Layout(NamedTuple):
     """Static sizes of one line.
 
@@ -57,23 +51,12 @@ def line_layout(length_over_sigma: float, grid_step: float, window_behind: float
     """The layout of a line of ``length_over_sigma`` on a grid of ``grid_step`` (both in σ).
 
     window_behind, window_ahead: the window's reach (σ) behind and ahead of the tip.
-    Raises ValueError naming the resolution when the line would exceed
-    :data:`MAX_NODES` or :data:`MAX_STEPS` (checked before anything is allocated).
+    (The resource bounds are checked by :func:`rippljax.layout_for`, the way in.)
     """
     L = float(length_over_sigma)
     n_nodes = math.ceil((L + 2 * GRID_MARGIN) / grid_step) + 1
     n_behind = math.ceil(window_behind / grid_step)
     n_window = n_behind + math.ceil(window_ahead / grid_step) + 1
     n_nodes = max(n_nodes, n_window)
-    if n_nodes > MAX_NODES:
-        raise ValueError(
-            f"grid_step: a line of {L:g}σ at a grid step of {grid_step:g}σ needs {n_nodes} grid nodes "
-            f"(limit {MAX_NODES}); use a shorter line or a coarser grid"
-        )
-    if n_steps > MAX_STEPS:
-        raise ValueError(
-            f"support_step: a line of {L:g}σ at this support step needs {n_steps} scan steps "
-            f"(limit {MAX_STEPS}); use a shorter line or a coarser support step"
-        )
     n_slip_slots = math.ceil(L / MIN_FOLD_SPACING) + 8
     return Layout(n_steps, n_nodes, n_behind, n_window, n_support_steps, n_slip_slots)
