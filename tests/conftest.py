@@ -12,3 +12,28 @@ def rj():
     import rippljax
 
     return rippljax
+
+
+#: The NumPy reference's converged resolution (tests/reference_numpy.py; README bench table:
+#: halving it moves figure 3(a) by < 0.02 %): support step and grid step in σ.
+CONVERGED_DS, CONVERGED_DX = 0.005, 0.02
+
+
+@pytest.fixture(scope="session")
+def converged_reference():
+    """A memoised ``(Gamma, alpha, length_over_sigma) -> (run, observables)`` of the NumPy reference at its
+    converged resolution (figure-3 units: N = 100 nm/s, σ = 50 nm, v = 10 µm/s), each line computed once
+    per session (≈ 2.2 s per 200σ line on 2 cores)."""
+    import reference_numpy as ref
+
+    cache = {}
+
+    def run(Gamma, alpha=0.5, length_over_sigma=200.0):
+        key = (float(Gamma), float(alpha), float(length_over_sigma))
+        if key not in cache:
+            result = ref.simulate_reference(Gamma, alpha=alpha, length_over_sigma=length_over_sigma,
+                                            dx=CONVERGED_DX, ds=CONVERGED_DS)
+            cache[key] = (result, ref.observables(result, 100.0, 50.0, 10.0))
+        return cache[key]
+
+    return run
