@@ -51,11 +51,12 @@ def test_predict_uses_the_dimensionless_groups():
 
 
 def test_interpolation_against_direct_simulation_off_grid():
-    """Γ between nodes, simulated here (float32, 400σ lines): spline error well under 1 %."""
+    """Γ between nodes, simulated here (float32, 400σ lines): the lateral-force curve's spline error well
+    under 1 %. (λ and A at the README's precision, in float64: tests/test_claims_master.py.)"""
     c = rj.master_curves("1d")
     G = np.array([0.6317, 0.8713, 1.1371, 1.4629])
     sim = _master.tabulate(G, "1d", 400.0)
-    for name in ("wavelength_over_sigma", "amplitude_v_over_N_sigma", "lateral_force_max_over_k_sigma"):
+    for name in ("lateral_force_max_over_k_sigma",):
         spline = np.asarray(getattr(c, name)(jnp.asarray(G)))
         np.testing.assert_allclose(spline, sim[name], rtol=3e-3, err_msg=name)
 
