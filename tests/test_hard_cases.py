@@ -250,8 +250,9 @@ def test_float32_against_float64(restore_x64):
     for flags, a, b in zip(X64_CASES, single, double):
         assert a["rippled"] and b["rippled"], flags
         assert b["inputs"]["x64"] and not a["inputs"]["x64"]
-        for key in ("wavelength_nm", "amplitude_nm"):
-            assert a[key] == pytest.approx(b[key], rel=1e-2), (flags, key)
+        # README said "within 1 %"; measured ≤ 7e-6 (A on the 100 µm line), ≤ 3.2e-6 elsewhere
+        for key in ("wavelength_nm", "amplitude_nm", "smooth_wavelength_nm", "smooth_amplitude_nm"):
+            assert a[key] == pytest.approx(b[key], rel=2e-5), (flags, key)
 
 
 # ---------------------------------------------------------------------------

@@ -138,12 +138,16 @@ def test_volume_is_conserved_in_1d(gamma, N_nm_s):
     assert abs(integral) <= bound, (integral, absolute, bound)
 
 
-def test_volume_is_zero_to_float64_rounding():
+@pytest.mark.parametrize("gamma", [0.3, 0.6, 1.0])  # sliding, ripples (figure 3(a)'s Γ), ripples near bumps
+def test_volume_is_zero_to_float64_rounding(gamma):
+    """README: ∫h dx = 0 to 2e-12 of ∫|h| dx in float64 (measured: ≤ 1.5e-14 on these lines)."""
     with jax.enable_x64(True):
-        sim = rj.simulate(rj.make_scene(N0_J_s=0.3e-12, length_um=3.0), SOLVER, layout=LAYOUT)
+        sim = rj.simulate(rj.make_scene(N0_J_s=gamma * 1e-12, length_um=3.0), SOLVER, layout=LAYOUT)
         h = np.asarray(sim.height_nm)
+        rippled = bool(rj.observables(sim).rippled)
     assert h.dtype == np.float64
-    assert abs(h.sum()) <= 1e-10 * np.abs(h).sum()
+    assert rippled is (gamma > 0.5)
+    assert abs(h.sum()) <= 2e-12 * np.abs(h).sum()
 
 
 def simulate_json(*args):
