@@ -42,15 +42,22 @@ def test_files_state_the_truth_used_here(load_noisefree, velocity_noisefree):
     assert any("SYNTHETIC" in c for c in load_noisefree.comments)
 
 
-def test_noise_free_load_series_recovered_within_1_percent_with_k_fixed(load_noisefree):
+# README: "noise-free SYNTHETIC series within 0.01 %"; docs/sections/fitting.md: load (k fixed) < 0.01 %,
+# velocity "all within 0.005 %". Measured: load ≤ 1.7e-5, velocity ≤ 3.3e-5.
+NOISE_FREE_RTOL = {"load": 1e-4, "velocity": 5e-5}
+
+
+def test_noise_free_load_series_recovered_within_0p01_percent_with_k_fixed(load_noisefree):
     r = fitting.fit(load_noisefree, fix={"k": LOAD_TRUTH["k_N_m"]})
     for name in ("n_F_nm_s_per_nN", "u_F_J_s_per_nN", "sigma_nm"):
         assert r.identifiable[name]
-        assert r.values[name] == pytest.approx(LOAD_TRUTH[name], rel=0.01), name
+        assert r.values[name] == pytest.approx(LOAD_TRUTH[name], rel=NOISE_FREE_RTOL["load"]), name
     assert r.values["k_N_m"] == LOAD_TRUTH["k_N_m"] and r.errors["k_N_m"] == 0.0
     # the onset load: Γ_c k σ v / u_F with the truth
     F_c_true = r.derived["F_c_nN"][0] * 0 + fitting._fit.master_curves("1d").Gamma_c * 3.0 * 40.0 * 10.0 / 1.2
-    assert r.derived["F_c_nN"][0] == pytest.approx(F_c_true, rel=0.01)
+    assert r.derived["F_c_nN"][0] == pytest.approx(F_c_true, rel=NOISE_FREE_RTOL["load"])
+    # docs/sections/fitting.md: F_c = 555.2 ± 3.6 nN
+    assert abs(r.derived["F_c_nN"][0] - 555.2) <= 0.05 and abs(r.derived["F_c_nN"][1] - 3.6) <= 0.05
     assert np.all(r.rows["rippled_model"] == load_noisefree.rippled)
 
 
@@ -58,7 +65,7 @@ def test_noise_free_velocity_series_with_lateral_force_recovers_everything(veloc
     r = fitting.fit(velocity_noisefree)
     for name, true in VELOCITY_TRUTH.items():
         assert r.identifiable[name], name
-        assert r.values[name] == pytest.approx(true, rel=0.01), name
+        assert r.values[name] == pytest.approx(true, rel=NOISE_FREE_RTOL["velocity"]), name
     assert r.chi2_dof < 0.05  # noise-free: only surrogate-vs-simulator error is left
 
 
@@ -68,14 +75,17 @@ def test_load_series_without_lateral_force_is_degenerate_in_N0_and_k(load_noisef
     assert r.values["k_N_m"] is None and r.errors["k_N_m"] is None
     assert r.identifiable["n_F_nm_s_per_nN"] and r.identifiable["sigma_nm"] and r.identifiable["N0_over_k"]
     ratio, err, _ = r.derived["N0_over_k"]
-    assert ratio == pytest.approx(LOAD_TRUTH["u_F_J_s_per_nN"] / LOAD_TRUTH["k_N_m"], rel=0.01)
+    # fitting.md: 4.00003e-16 (+0.0007 %; the doc prints +0.007 %)
+    assert ratio == pytest.approx(LOAD_TRUTH["u_F_J_s_per_nN"] / LOAD_TRUTH["k_N_m"], rel=NOISE_FREE_RTOL["load"])
     assert 0 < err < 0.05 * ratio
     s = r.singular_values
     assert s.min() < 1e-9 * s.max()  # the exact symmetry (N0, k) -> (cN0, ck)
 
 
-@pytest.mark.parametrize("name,fix", [("synthetic_load_series", {"k_N_m": 3.0}), ("synthetic_velocity_series", {})])
-def test_three_percent_noise_truth_within_three_sigma(name, fix):
+@pytest.mark.parametrize("name,fix,chi2_dof", [("synthetic_load_series", {"k_N_m": 3.0}, 0.72),
+                                              ("synthetic_velocity_series", {}, 1.15)])
+def test_three_percent_noise_truth_within_two_sigma(name, fix, chi2_dof):
+    """README: "with 3 % noise the truth lies within 2σ of the reported errors (χ²/dof 0.72 and 1.15)"."""
     series = fitting.read_series(DATA / f"{name}.csv")
     truth = LOAD_TRUTH if "load" in name else VELOCITY_TRUTH
     r = fitting.fit(series, fix=fix)
@@ -83,8 +93,8 @@ def test_three_percent_noise_truth_within_three_sigma(name, fix):
         if key in fix:
             continue
         assert r.errors[key] > 0
-        assert abs(r.values[key] - true) < 3 * r.errors[key], (key, r.values[key], r.errors[key], true)
-    assert 0.1 < r.chi2_dof < 3.0
+        assert abs(r.values[key] - true) < 2 * r.errors[key], (key, r.values[key], r.errors[key], true)
+    assert abs(r.chi2_dof - chi2_dof) <= 0.005 + 1e-3
 
 
 def test_optimisers_agree_on_the_same_data(velocity_noisefree):
@@ -105,7 +115,7 @@ def test_cli_json_keys_and_fix(capsys, tmp_path):
     for key in ("N_nm_s", "N0_J_s", "k_N_m", "sigma_nm", "chi2_dof", "identifiable", "N0_over_k"):
         assert key in result
     assert result["k_N_m"] == {"value": 2.5, "err": 0.0, "fixed": True}
-    assert result["N0_J_s"]["value"] == pytest.approx(VELOCITY_TRUTH["N0_J_s"], rel=0.01)
+    assert result["N0_J_s"]["value"] == pytest.approx(VELOCITY_TRUTH["N0_J_s"], rel=NOISE_FREE_RTOL["velocity"])
     assert result["identifiable"]["N0_J_s"] is True
 
     code, out, _ = run_cli(capsys, DATA / "synthetic_load_series_noisefree.csv", "--json")
@@ -114,7 +124,7 @@ def test_cli_json_keys_and_fix(capsys, tmp_path):
         assert key in result
     assert result["identifiable"]["k_N_m"] is False and result["identifiable"]["u_F_J_s_per_nN"] is False
     assert result["k_N_m"]["value"] is None
-    assert result["N0_over_k"]["value"] == pytest.approx(1.2e-15 / 3.0, rel=0.01)
+    assert result["N0_over_k"]["value"] == pytest.approx(1.2e-15 / 3.0, rel=NOISE_FREE_RTOL["load"])
 
 
 def test_cli_bad_fix_and_existing_plot_exit_2(capsys, tmp_path):
