@@ -4,13 +4,16 @@ simulator's own observables, the ``rippljax measure`` command line and its bad-i
 import json
 import os
 
+import gwyfile  # a core dependency (pyproject): missing, it must fail here, not skip the module
 import numpy as np
 import pytest
 
+from rippljax import afm
 from rippljax.cli import main
 
-afm = pytest.importorskip("rippljax.afm")
-gwyfile = pytest.importorskip("gwyfile")
+# The optional `afm` extra (AFMReader: Bruker .spm, Asylum .ibw, JPK .jpk) is not needed by any test
+# here: the vendor test below simulates its absence. A test that reads a real vendor file would
+# check `importlib.util.find_spec("AFMReader")` and skip with that reason, alone.
 
 LENGTH_NM = 10_000.0  # the scenes' line, 10 µm
 
@@ -84,16 +87,31 @@ def test_gwy_round_trip_written_with_gwyfile(tmp_path):
 # ---------------------------------------------------------------- accuracy against the simulator
 
 
-@pytest.mark.parametrize("name, noise_nm", [("a", 0.1), ("c", 0.3)])
+# README / afm.md: "a simulated image with tilt, offsets and noise measures back within 0.02 % (λ) and
+# 1.3 % (A)" (ripples, pixels ≤ 20 nm, noise ≤ 0.3 nm); bumps: λ within 0.4 % (spectrum), 0.04 % (ACF),
+# A within 0.5 %. Per case: the claimed bounds (%) on |error| of λ, λ_ACF, A, and the errors measured on
+# this very image (seeded noise, %), pinned to ±0.005 % (λ) and ±0.02 % (A).
+MEASURE_CASES = {
+    ("a", 0.1): dict(bounds=(0.02, 0.04, 1.3), measured=(-0.0006, +0.0320, -0.232)),
+    ("c", 0.3): dict(bounds=(0.4, 0.04, 0.5), measured=(+0.3866, +0.0344, -0.338)),
+}
+
+
+@pytest.mark.parametrize("name, noise_nm", sorted(MEASURE_CASES))
 def test_simulated_image_measures_the_simulators_wavelength_and_amplitude(simulated, name, noise_nm):
     _, _, obs = simulated[name]
     assert bool(obs.rippled)
     image, pixel, spacing = synthetic(simulated, name, noise_nm)
     m = afm.measure_image(afm.make_topography("sim", image, pixel, line_spacing_nm=spacing))
     assert m.rippled and m.n_rippled_lines == m.n_lines == 32
-    assert m.wavelength_nm == pytest.approx(float(obs.wavelength_nm), rel=0.01)
-    assert m.wavelength_acf_nm == pytest.approx(float(obs.wavelength_nm), rel=0.01)
-    assert m.amplitude_nm == pytest.approx(float(obs.amplitude_nm), rel=0.05)
+    case = MEASURE_CASES[(name, noise_nm)]
+    got = (100 * (m.wavelength_nm / float(obs.wavelength_nm) - 1),
+           100 * (m.wavelength_acf_nm / float(obs.wavelength_nm) - 1),
+           100 * (m.amplitude_nm / float(obs.amplitude_nm) - 1))
+    for what, err, bound, measured, margin in zip(("λ", "λ_ACF", "A"), got, case["bounds"], case["measured"],
+                                                   (0.005, 0.005, 0.02)):
+        assert abs(err) <= bound, (what, err, bound)
+        assert abs(err - measured) <= margin, (what, f"{err:+.4f} %, pinned {measured:+.4f} %")
     # the errors are standard errors over the lines, and the truth lies within a few of them plus the bias above
     assert 0 < m.wavelength_err_nm < 0.01 * m.wavelength_nm and 0 < m.amplitude_err_nm < 0.05 * m.amplitude_nm
     assert m.wavelength_std_nm == pytest.approx(m.wavelength_err_nm * np.sqrt(32))
@@ -171,8 +189,9 @@ def test_cli_measure_gwy_json(files, simulated, capsys):
         assert key in out
     obs = simulated["a"][2]
     assert out["channel"] == "Height" and out["n_lines"] == 32 and out["rippled"] is True
-    assert out["wavelength_nm"] == pytest.approx(float(obs.wavelength_nm), rel=0.01)
-    assert out["amplitude_nm"] == pytest.approx(float(obs.amplitude_nm), rel=0.05)
+    # the image of test_simulated_image_measures_...[a-0.1] through a .gwy file: the README's 0.02 %, 1.3 %
+    assert out["wavelength_nm"] == pytest.approx(float(obs.wavelength_nm), rel=2e-4)
+    assert out["amplitude_nm"] == pytest.approx(float(obs.amplitude_nm), rel=1.3e-2)
 
 
 def test_cli_measure_csv_profile_and_npy(files, simulated, capsys):
@@ -323,17 +342,18 @@ def test_fit_profile_recovers_N_and_N0_with_k_and_sigma_fixed(fit_file, capsys, 
     assert out["sigma_nm"] == {"value": 50.0, "err": 0.0, "fixed": True}
     assert out["identifiable"]["N0_J_s"] and out["identifiable"]["N_nm_s"] and out["identifiable"]["N0_over_k"]
     N, N0 = out["N_nm_s"], out["N0_J_s"]
-    # measured on this image: N -0.02 %, N0 +0.006 % (chi2 24.6 for 24 dof); the assertion allows 1.5 % and 0.5 %
-    assert N["value"] == pytest.approx(FIT_TRUTH["N_nm_s"], rel=0.015)
-    assert N0["value"] == pytest.approx(FIT_TRUTH["N0_J_s"], rel=0.005)
-    assert out["Gamma"]["value"] == pytest.approx(0.8, rel=0.005)
+    # README: "recovered N to 0.02 % and N0 to 0.006 %" (measured at the old default step σ/50). At the
+    # default σ/5 this image gives N −0.056 %, N0 +0.0040 % (χ² 15.2 for 24 dof): pinned to ±0.01 %, ±0.001 %
+    assert 100 * (N["value"] / FIT_TRUTH["N_nm_s"] - 1) == pytest.approx(-0.056, abs=0.01)
+    assert 100 * (N0["value"] / FIT_TRUTH["N0_J_s"] - 1) == pytest.approx(+0.0040, abs=0.001)
+    assert out["Gamma"]["value"] == pytest.approx(0.8, rel=6e-5)
     assert out["N0_over_k"]["value"] == pytest.approx(N0["value"] / 2.0, rel=1e-9)
     # 1-sigma errors: positive, small, and the truth within a few of them plus a 0.5 % model bias
     assert 0 < N["err"] < 0.01 * N["value"] and 0 < N0["err"] < 0.005 * N0["value"]
     assert abs(N["value"] - FIT_TRUTH["N_nm_s"]) < 4 * N["err"] + 0.005 * FIT_TRUTH["N_nm_s"]
     # the fitted simulation reproduces the measurement, and its FD Jacobian is converged in the step
-    assert out["model"]["wavelength_nm"] == pytest.approx(out["measured"]["wavelength_nm"], rel=0.003)
-    assert out["jacobian_check"]["max_relative_change_at_half_step"] < 0.05  # 0.015 measured
+    assert out["model"]["wavelength_nm"] == pytest.approx(out["measured"]["wavelength_nm"], rel=2e-4)  # 5e-5
+    assert out["jacobian_check"]["max_relative_change_at_half_step"] < 2e-3  # 5.3e-4 measured (afm.md: 1.5 %)
     assert out["chi2"] / out["dof"] < 10
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     assert main(["fit-profile", str(fit_file), "--v", "10", "--fix", "k=2", "--plot", str(png)]) == 2
@@ -345,8 +365,9 @@ def test_fit_profile_without_k_reports_only_N0_over_k(fit_file, capsys):
     ident = out["identifiable"]
     assert ident["N0_J_s"] is False and ident["k_N_m"] is False and ident["N0_over_k"] is True
     assert out["N0_J_s"]["value"] is None and out["k_N_m"]["value"] is None
-    assert out["N0_over_k"]["value"] == pytest.approx(FIT_TRUTH["N0_J_s"] / 2.0, rel=0.005)
-    assert out["N_nm_s"]["value"] == pytest.approx(FIT_TRUTH["N_nm_s"], rel=0.015)
+    # the same fit with k held internally: N0/k +0.0041 %, N −0.056 %
+    assert 100 * (out["N0_over_k"]["value"] / (FIT_TRUTH["N0_J_s"] / 2.0) - 1) == pytest.approx(+0.0041, abs=0.001)
+    assert 100 * (out["N_nm_s"]["value"] / FIT_TRUTH["N_nm_s"] - 1) == pytest.approx(-0.056, abs=0.01)
 
 
 @pytest.mark.parametrize("args, message", [
