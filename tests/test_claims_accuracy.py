@@ -12,6 +12,7 @@ MARGIN leaves room for another CPU's rounding, not for a bias.
 """
 
 import jax
+import numpy as np
 import pytest
 
 import reference_numpy as ref
@@ -45,8 +46,9 @@ def figure_3a_reference(converged_reference):
 
 def test_headline_figure_3a_default(figure_3a_reference):
     """README: rj.simulate(rj.figure_3("a")): λ 231.88 nm (−0.062 % from converged), A 1.2671 nm (+0.043 %)."""
-    obs = rj.observables(rj.simulate(rj.figure_3("a")))
-    assert bool(obs.rippled)
+    with jax.enable_x64(False):  # the claim is the float32 default's
+        obs = rj.observables(rj.simulate(rj.figure_3("a")))
+    assert bool(obs.rippled) and obs.amplitude_nm.dtype == np.float32
     assert abs(float(obs.wavelength_nm) - 231.88) <= 0.005 + 0.01  # the stated digits, + 5e-5 relative
     assert abs(float(obs.amplitude_nm) - 1.2671) <= 0.00005 + 0.00006
     lam, amp = errors_pct(obs, figure_3a_reference)
@@ -71,7 +73,8 @@ def test_headline_figure_3a_default(figure_3a_reference):
     ],
 )
 def test_preset_rows_on_figure_3a(figure_3a_reference, solver, lam_pct, amp_pct):
-    obs = rj.observables(rj.simulate(rj.figure_3("a"), solver))
+    with jax.enable_x64(False):
+        obs = rj.observables(rj.simulate(rj.figure_3("a"), solver))
     lam, amp = errors_pct(obs, figure_3a_reference)
     assert_pinned(lam, lam_pct, what="λ")
     assert_pinned(amp, amp_pct, what="A")
@@ -93,7 +96,8 @@ def test_default_in_the_other_regimes(converged_reference, Gamma, length_over_si
                                       worst_claim_pct):
     _, expected = converged_reference(Gamma, length_over_sigma=length_over_sigma)
     scene = rj.make_scene(N0_J_s=Gamma * 1e-12, length_um=length_over_sigma * 50e-3)
-    obs = rj.observables(rj.simulate(scene))
+    with jax.enable_x64(False):
+        obs = rj.observables(rj.simulate(scene))
     lam, amp = errors_pct(obs, expected)
     assert max(abs(lam), abs(amp)) <= worst_claim_pct
     assert_pinned(lam, lam_pct, what="λ")

@@ -12,6 +12,7 @@ Independently of the package's reductions, λ, the tapered λ and both amplitude
 here in NumPy from the line's own trajectory (landing points: the tip's forward jumps) and profile.
 """
 
+import jax
 import numpy as np
 import pytest
 
@@ -29,8 +30,9 @@ def sin2_taper(u):
 
 @pytest.mark.parametrize("Gamma", sorted(AMPLITUDE_RATIO))
 def test_smooth_against_hard_observables(Gamma):
-    sim = rj.simulate(rj.make_scene(N0_J_s=Gamma * 1e-12, trajectory=True))
-    obs = rj.observables(sim)
+    with jax.enable_x64(False):  # the measured ratios are the float32 default's
+        sim = rj.simulate(rj.make_scene(N0_J_s=Gamma * 1e-12, trajectory=True))
+        obs = rj.observables(sim)
     assert bool(obs.rippled)
     # landing points from the trajectory: a slip is a forward jump of the tip far beyond one support step
     tip = np.asarray(sim.tip_nm, float) / SIGMA
