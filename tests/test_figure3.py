@@ -43,18 +43,28 @@ def test_smooth_against_quasistatic(N0):
     assert float(smooth.amplitude_nm) == pytest.approx(float(exact.amplitude_nm), rel=0.03)
 
 
-@pytest.mark.parametrize("Gamma", [0.6, 0.9, 1.5])
+#: Signed errors (%) of (λ, A, max height) against the NumPy reference at ds σ/50, dx σ/25 (itself
+#: up to 0.17 % off converged on bumps), measured, per Γ and tracker; pinned to ±0.005 %. (Against
+#: the converged reference, at the README's precision: tests/test_claims_accuracy.py.)
+REFERENCE_ERRORS_PCT = {
+    0.6: {"smooth": (-0.0501, +0.0628, +0.0575), "quasistatic": (+0.0003, +0.0180, -0.0001)},
+    0.9: {"smooth": (-0.0459, +0.0413, +0.0527), "quasistatic": (+0.0130, +0.0001, -0.0227)},
+    1.5: {"smooth": (-0.1582, -0.1945, -0.2362), "quasistatic": (+0.1774, +0.1765, +0.1779)},
+}
+
+
+@pytest.mark.parametrize("Gamma", sorted(REFERENCE_ERRORS_PCT))
 def test_against_numpy_reference(Gamma):
     sigma, v, N = 50.0, 10.0, 100.0
     scene = rj.make_scene(N0_J_s=Gamma * 1e-12)  # k σ v = 1e-12 J/s at the figure-3 values
     assert float(scene.Gamma) == pytest.approx(Gamma, rel=1e-6)
     expected = ref.observables(ref.simulate_reference(Gamma, length_over_sigma=200.0, dx=1 / 25, ds=1 / 50), N, sigma, v)
-    for solver in (rj.SmoothTracker(), rj.QuasistaticTracker()):
+    for name, solver in (("smooth", rj.SmoothTracker()), ("quasistatic", rj.QuasistaticTracker())):
         got = run(scene, solver)
         assert bool(got.rippled) == expected["rippled"]
-        assert float(got.wavelength_nm) == pytest.approx(expected["wavelength_nm"], rel=0.005)
-        assert float(got.amplitude_nm) == pytest.approx(expected["amplitude_nm"], rel=0.01)
-        assert float(got.max_height_nm) == pytest.approx(expected["max_height_nm"], rel=0.02)
+        for key, pinned in zip(("wavelength_nm", "amplitude_nm", "max_height_nm"), REFERENCE_ERRORS_PCT[Gamma][name]):
+            err = 100 * (float(getattr(got, key)) / expected[key] - 1)
+            assert abs(err - pinned) <= 0.005, (name, key, f"{err:+.4f} %, pinned {pinned:+.4f} %")
 
 
 @pytest.mark.parametrize("support_step", [0.02, 0.2])
