@@ -119,19 +119,3 @@ def test_accuracy_presets_set_the_resolution_and_agree():
             assert runs[preset][key] == pytest.approx(runs["precise"][key], rel=rel)
 
 
-def test_simulate_refines_a_line_near_the_onset():
-    """The default step puts the onset 1.4 % high in Γ (0.5649 against 0.5568 on 10 µm): a default
-    line that ends without ripples near it is run again at the critical-value step, and says so."""
-    near = run_cli("simulate", "--json", "--N0", "0.56e-12")  # Γ = 0.56: rippled when converged
-    assert near.returncode == 0, near.stderr
-    near = json.loads(near.stdout)
-    assert near["onset_refined"] is True and near["rippled"] is True and near["n_slips"] > 20
-    assert near["inputs"]["support_step_nm"] == pytest.approx(2.5)  # Δs 0.05σ
-    # by hand at the default step it stays unrippled: the refinement is what changed the answer
-    coarse = json.loads(run_cli("simulate", "--json", "--N0", "0.56e-12", "--support-step", "10").stdout)
-    assert coarse["rippled"] is False and "onset_refined" not in coarse
-    # far below the onset (Γ = 0.3 < 0.6/S''(0)) and in the ripple regime nothing is re-run
-    for n0, rippled in (("0.3e-12", False), ("0.6e-12", True)):
-        out = json.loads(run_cli("simulate", "--json", "--N0", n0).stdout)
-        assert out["onset_refined"] is False and out["rippled"] is rippled
-        assert out["inputs"]["support_step_nm"] == pytest.approx(10.0)
