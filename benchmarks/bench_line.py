@@ -1,17 +1,20 @@
-"""Benchmark one scan line of the paper's figure 3(a) (Γ = 0.6, L = 10 µm, σ = 50 nm).
+"""Benchmark one scan line of the paper's figure 3(a) (Γ = 0.6, L = 10 µm, σ = 50 nm), and old against new.
 
 Run from the repository root:
 
-    python benchmarks/bench_line.py
+    python benchmarks/bench_line.py            # the benchmark (a few minutes on 2 cores)
+    python benchmarks/bench_line.py --quick    # a smoke check (about a minute)
 
-It prints a markdown table and writes the same numbers (plus machine info and
-the raw timings) to ``benchmarks/results/line.json``. Stages:
+It writes ``benchmarks/results/line.json`` and ``line.md`` with two tables:
+``line`` (this tree) and ``line-baseline`` (this tree against ``--baseline REF``).
+
+Stages of ``line``:
 
 1. compile time of the single-line SmoothTracker simulation (AOT lower + compile);
 2. warm single-line median for SmoothTracker (its default, the ``--accuracy
    default`` preset), the ``fast`` preset and QuasistaticTracker (its default);
 3. ``jax.vmap`` over 256 lines (N0 from 0.58e-12 to 0.62e-12 J/s): warm median, lines/s;
-4. the NumPy reference (tests/reference_numpy.py) at the smooth tracker's
+4. the NumPy reference (tests/reference_numpy.py) at the default tracker's
    resolution, at its own default (dx = 1/25, ds = 1/100 σ) and, once,
    converged (dx = 1/50, ds = 1/200), with λ and A of every row and their
    deviation from the converged reference; and the cheapest resolution of
@@ -20,37 +23,52 @@ the raw timings) to ``benchmarks/results/line.json``. Stages:
 5. the speed-up of the default tracker over NumPy at equal resolution and at
    equal accuracy (single line and per line in vmap); the same for ``fast``;
 6. peak memory of ``jax.value_and_grad`` of ``smooth_amplitude_nm`` w.r.t. N0
-   for one line: the increase of ``ru_maxrss`` in a fresh subprocess (compile
-   included; the high-water mark left by the imports is reset first through
-   /proc/self/clear_refs where Linux allows it), and XLA's ``memory_analysis()``
-   of the compiled program; again with XLA's legacy CPU emitters
-   (LEAN_COMPILE_FLAG), which compile the same program in less memory. The
-   forward pass alone is measured the same way for comparison.
+   for one line, in a fresh process (benchmarks/line_probe.py: the increase of
+   ``ru_maxrss`` over compile and first run, the imports' high-water mark reset
+   first), and XLA's ``memory_analysis()``; again with XLA's legacy CPU emitters
+   (LEAN_COMPILE_FLAG); the forward pass alone for comparison.
+
+``line-baseline`` (issue 14.8: the figure-3(a) line no slower, the gradient
+compiled in no more memory): the tree of ``--baseline REF`` (default 35f14dd,
+the commit before the solver redesign) is exported with ``git archive REF | tar
+-x`` into a temporary directory, and benchmarks/line_probe.py runs in fresh
+processes with PYTHONPATH set to that tree or to this one (PYTHONPATH comes
+before the editable install), alternating old and new process by process
+(old, new, new, old, ...) ``--rounds`` times: the warm median of the default
+line (each process's median of ``--repeats`` warm runs; the table gives the
+median over processes), its compile time, and the peak RSS of compiling
+``value_and_grad`` of the smooth amplitude (``--memory-rounds`` processes each).
 
 Every stage is guarded: a failing stage is reported as an error row and the
 others still run. Times are wall-clock (``time.perf_counter``) with
 ``block_until_ready``; JAX runs at its default precision (float32 unless
-JAX_ENABLE_X64 is set), the NumPy reference in float64.
+JAX_ENABLE_X64 is set), the NumPy reference in float64. The memory probes run
+before this process imports JAX (a child's ``ru_maxrss`` starts at its parent's
+peak RSS on Linux).
 """
 
 from __future__ import annotations
 
 import argparse
 import json
-import math
 import os
-import platform
-import resource
+import shutil
 import statistics
 import subprocess
 import sys
+import tempfile
 import time
 import traceback
 from pathlib import Path
 
+import benchlib
+from benchlib import ROOT, finite as _float, timed as _timed
+
 HERE = Path(__file__).resolve().parent
-ROOT = HERE.parent
-RESULTS = HERE / "results" / "line.json"
+PROBE = HERE / "line_probe.py"
+
+#: The commit before the solver redesign (issue 14): the default --baseline.
+DEFAULT_BASELINE = "35f14dd"
 
 N0_RANGE = (0.58e-12, 0.62e-12)
 # NumPy reference resolutions (dx, ds) in units of σ
@@ -58,31 +76,15 @@ REF_DEFAULT = (1.0 / 25.0, 1.0 / 100.0)  # simulate_reference's own default
 REF_CONVERGED = (1.0 / 50.0, 1.0 / 200.0)
 # Candidates for "the NumPy reference as accurate as the tracker": the cheapest of these
 # whose worst error in λ and A on figure 3(a) (against REF_CONVERGED) is at most the
-# tracker's is taken. Its error does not fall monotonically with the step (measured:
-# ds 0.1/dx 0.1 0.07 %, ds 0.05/dx 0.05 0.08 %), so several are tried, coarse first.
+# tracker's is taken. Its error does not fall monotonically with the step, so several
+# are tried, coarse first.
 REF_LADDER = (  # (ds, dx)
     (0.2, 0.2), (0.1, 0.2), (0.1, 0.1), (0.08, 0.08), (0.0625, 0.0625), (0.05, 0.05),
-    (0.04, 0.04), (0.04, 0.02), (0.04, 0.01))
+    (0.04, 0.04), (0.04, 0.02), (0.04, 0.01), (0.02, 0.02), (0.01, 0.02))
+QUICK_LADDER = ((0.2, 0.2), (0.1, 0.1), (0.04, 0.04))
 
-
-# ---------------------------------------------------------------------------
-# helpers
-# ---------------------------------------------------------------------------
-def _float(x):
-    if x is None:
-        return None
-    x = float(x)
-    return x if math.isfinite(x) else None
-
-
-def _timed(fn, repeats):
-    times = []
-    out = None
-    for _ in range(repeats):
-        t = time.perf_counter()
-        out = fn()
-        times.append(time.perf_counter() - t)
-    return out, times
+#: XLA:CPU's legacy emitters, which compile the same gradient program in less memory.
+LEAN_COMPILE_FLAG = "--xla_cpu_use_fusion_emitters=false"
 
 
 def _stage(results, name, fn):
@@ -98,55 +100,6 @@ def _stage(results, name, fn):
     results[name] = value
     print(f"[bench] {name}: {value['stage_wall_s']:.1f} s", file=sys.stderr, flush=True)
     return value
-
-
-def machine_info():
-    import jax
-    import numpy as np
-
-    info = {
-        "cpu_count": os.cpu_count(),
-        "cpu_affinity": len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else None,
-        "platform": platform.platform(),
-        "machine": platform.machine(),
-        "python": platform.python_version(),
-        "numpy": np.__version__,
-        "jax": jax.__version__,
-        "jax_backend": jax.default_backend(),
-        "jax_devices": [str(d) for d in jax.devices()],
-        "jax_enable_x64": bool(jax.config.jax_enable_x64),
-        "jax_compilation_cache_dir": jax.config.jax_compilation_cache_dir,
-    }
-    try:
-        import jaxlib
-
-        info["jaxlib"] = jaxlib.__version__
-    except Exception:  # noqa: BLE001
-        pass
-    try:
-        import equinox
-
-        info["equinox"] = equinox.__version__
-    except Exception:  # noqa: BLE001
-        pass
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                info["cpu_model"] = line.split(":", 1)[1].strip()
-                break
-        for line in Path("/proc/meminfo").read_text().splitlines():
-            if line.startswith("MemTotal"):
-                info["mem_total_kib"] = int(line.split()[1])
-                break
-    except OSError:
-        pass
-    try:
-        info["git_commit"] = subprocess.run(
-            ["git", "rev-parse", "HEAD"], cwd=ROOT, capture_output=True, text=True, timeout=10
-        ).stdout.strip() or None
-    except Exception:  # noqa: BLE001
-        pass
-    return info
 
 
 # ---------------------------------------------------------------------------
@@ -286,10 +239,10 @@ def worst_error(row, converged):
     return max(abs(row[k] / converged[k] - 1.0) for k in ("wavelength_nm", "amplitude_nm"))
 
 
-def numpy_ladder(scene, converged):
-    """Each REF_LADDER resolution once: its time and its worst error on figure 3(a)."""
+def numpy_ladder(scene, converged, ladder=REF_LADDER):
+    """Each ladder resolution once: its time and its worst error on figure 3(a)."""
     rows = []
-    for ds, dx in REF_LADDER:
+    for ds, dx in ladder:
         r = bench_reference(scene, dx, ds, 1)
         r["worst_error"] = worst_error(r, converged)
         rows.append(r)
@@ -299,130 +252,137 @@ def numpy_ladder(scene, converged):
 
 
 # ---------------------------------------------------------------------------
-# gradient memory, in a fresh subprocess
+# fresh-process probes (benchmarks/line_probe.py) of a tree: this one or --baseline's
 # ---------------------------------------------------------------------------
-def _child(mode):
-    """Run in a fresh interpreter: peak-RSS increase of compiling + running one line."""
-    import jax
-    import jax.numpy as jnp
-    import rippljax as rj
-
-    solver = rj.SmoothTracker()
-    layout = rj.layout_for(rj.figure_3("a").length_over_sigma, solver)
-
-    def amplitude(n0):
-        sim = rj.simulate(rj.figure_3("a", N0_J_s=n0), solver, layout=layout)
-        return rj.observables(sim).smooth_amplitude_nm
-
-    f = jax.value_and_grad(amplitude) if mode == "grad" else amplitude
-    x = jnp.asarray(rj.figure_3("a").N0_J_s)
-    jax.block_until_ready(x + 1)  # backend initialised before the baseline
-    # The imports leave a high-water mark above the current RSS; reset it (Linux
-    # >= 4.0: "5" > /proc/self/clear_refs) so the increase is not hidden under it.
-    rss_now = _current_rss_kib()
-    try:
-        Path("/proc/self/clear_refs").write_text("5")
-        hwm_reset = True
-    except OSError:
-        hwm_reset = False
-    before = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
-    hwm_before = _proc_status_kib("VmHWM")
-    t = time.perf_counter()
-    compiled = jax.jit(f).lower(x).compile()
-    t_compile = time.perf_counter() - t
-    after_compile = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
-    hwm_after_compile = _proc_status_kib("VmHWM")
-    # split off the run: reset the mark again and measure the run's own peak
-    rss_before_run = _current_rss_kib()
-    if hwm_reset:
-        Path("/proc/self/clear_refs").write_text("5")
-        run_before = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
-    t = time.perf_counter()
-    out = jax.block_until_ready(compiled(x))
-    t_first = time.perf_counter() - t
-    after_run = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
-    hwm_after_run = _proc_status_kib("VmHWM")
-    after = max(after_compile, after_run)  # the peak over compile + first run
-    _, times = _timed(lambda: jax.block_until_ready(compiled(x)), 3)
-    record = {
-        "mode": mode,
-        "maxrss_before_kib": before,
-        "maxrss_after_kib": after,
-        "maxrss_increase_mib": (after - before) / 1024.0,  # Linux: ru_maxrss is in KiB
-        "rss_at_baseline_kib": rss_now,
-        "maxrss_after_compile_kib": after_compile,
-        "rss_before_run_kib": rss_before_run,
-        "run_only_maxrss_increase_mib": (after_run - run_before) / 1024.0 if hwm_reset else None,
-        "high_water_mark_reset": hwm_reset,
-        # cross-check from /proc/self/status (this process's own mm only)
-        "vmhwm_increase_mib": (max(hwm_after_compile, hwm_after_run) - hwm_before) / 1024.0
-        if None not in (hwm_before, hwm_after_compile, hwm_after_run) else None,
-        # ru_maxrss also holds the parent's peak at spawn time (Linux copies it
-        # through fork/exec); the mark cannot be reset below it
-        "maxrss_floor_from_parent": bool(hwm_before is not None and before > hwm_before + 1024),
-        "compile_s": t_compile,
-        "first_run_s": t_first,
-        "warm_median_s": statistics.median(times),
-    }
-    if mode == "grad":
-        record["value_nm"] = _float(out[0])
-        record["grad_nm_per_J_s"] = _float(out[1])
-    else:
-        record["value_nm"] = _float(out)
-    try:
-        stats = compiled.memory_analysis()
-    except Exception as error:  # noqa: BLE001
-        stats = None
-        record["memory_analysis_error"] = f"{type(error).__name__}: {error}"
-    if stats is not None:
-        for key in (
-            "temp_size_in_bytes",
-            "argument_size_in_bytes",
-            "output_size_in_bytes",
-            "alias_size_in_bytes",
-            "generated_code_size_in_bytes",
-        ):
-            value = getattr(stats, key, None)
-            if value is not None:
-                record[key] = int(value)
-    print("CHILD_JSON " + json.dumps(record), flush=True)
+def export_tree(ref):
+    """``git archive REF | tar -x`` into a new temporary directory; (directory, full commit)."""
+    commit = benchlib.git("rev-parse", "--verify", f"{ref}^{{commit}}")
+    if not commit:
+        raise RuntimeError(f"--baseline: {ref!r} is not a commit of this repository")
+    directory = Path(tempfile.mkdtemp(prefix=f"rippljax-{commit[:7]}-"))
+    archive = subprocess.Popen(["git", "archive", "--format=tar", commit], cwd=ROOT, stdout=subprocess.PIPE)
+    untar = subprocess.run(["tar", "-x", "-C", str(directory)], stdin=archive.stdout, capture_output=True)
+    archive.stdout.close()
+    if archive.wait() != 0 or untar.returncode != 0:
+        shutil.rmtree(directory, ignore_errors=True)
+        raise RuntimeError(f"--baseline: could not export {ref}: {untar.stderr.decode(errors='replace')[-500:]}")
+    return directory, commit
 
 
-def _proc_status_kib(field):
-    try:
-        for line in Path("/proc/self/status").read_text().splitlines():
-            if line.startswith(field + ":"):
-                return int(line.split()[1])
-    except OSError:
-        pass
-    return None
-
-
-def _current_rss_kib():
-    return _proc_status_kib("VmRSS")
-
-
-#: XLA:CPU's legacy emitters: compiling the gradient of one line peaked at +210 MiB RSS with
-#: them against +555 MiB with the default (fusion) emitters; the warm line time was the same.
-LEAN_COMPILE_FLAG = "--xla_cpu_use_fusion_emitters=false"
-
-
-def bench_memory(mode, timeout_s, xla_flags=None):
+def probe(tree, mode, *, repeats=7, xla_flags=None, timeout_s=300):
+    """Run line_probe.py in a fresh interpreter with ``rippljax`` imported from ``tree``."""
     env = dict(os.environ)
+    env["PYTHONPATH"] = str(tree)
+    env["RIPPLJAX_PROBE_EXPECT"] = str(tree)
     if xla_flags:
         env["XLA_FLAGS"] = f"{env.get('XLA_FLAGS', '')} {xla_flags}".strip()
-    proc = subprocess.run(
-        [sys.executable, str(Path(__file__).resolve()), "--child", mode],
-        capture_output=True,
-        text=True,
-        timeout=timeout_s,
-        cwd=ROOT,
-        env=env,
-    )
+    proc = subprocess.run([sys.executable, str(PROBE), mode, "--repeats", str(repeats)], capture_output=True,
+                          text=True, timeout=timeout_s, cwd=tempfile.gettempdir(), env=env)
     for line in proc.stdout.splitlines():
-        if line.startswith("CHILD_JSON "):
-            return json.loads(line[len("CHILD_JSON "):])
-    raise RuntimeError(f"child exited {proc.returncode}: {proc.stderr.strip()[-2000:]}")
+        if line.startswith("PROBE_JSON "):
+            return json.loads(line[len("PROBE_JSON "):])
+    raise RuntimeError(f"line_probe {mode} on {tree} exited {proc.returncode}: {proc.stderr.strip()[-2000:]}")
+
+
+def alternating(trees, rounds):
+    """The order of the probes: old, new, then new, old, ... (each round reverses the last)."""
+    order = []
+    for r in range(rounds):
+        order += trees if r % 2 == 0 else trees[::-1]
+    return order
+
+
+def median_record(records, key):
+    """The record whose ``key`` is the median (the lower middle one for an even count)."""
+    ranked = sorted(records, key=lambda r: r[key])
+    return ranked[(len(ranked) - 1) // 2]
+
+
+def side_by_side(old_tree, new_tree, rounds, memory_rounds, repeats):
+    """Both trees' default line (time) and gradient compile (memory), process by process, alternating."""
+    trees = {"old": old_tree, "new": new_tree}
+    out = {"time": {"old": [], "new": []}, "grad_memory": {"old": [], "new": []}, "order": {}}
+    order = alternating(["old", "new"], memory_rounds)
+    out["order"]["grad_memory"] = order
+    for which in order:
+        r = probe(trees[which], "grad")
+        out["grad_memory"][which].append(r)
+        print(f"  grad memory, {which}: +{r['maxrss_increase_mib']:.0f} MiB, compile {r['compile_s']:.1f} s",
+              file=sys.stderr, flush=True)
+    order = alternating(["old", "new"], rounds)
+    out["order"]["time"] = order
+    for which in order:
+        r = probe(trees[which], "time", repeats=repeats)
+        out["time"][which].append(r)
+        print(f"  line, {which}: {1e3 * r['median_s']:.2f} ms (compile {r['compile_s']:.1f} s)",
+              file=sys.stderr, flush=True)
+    summary = {}
+    for which in ("old", "new"):
+        t = out["time"][which]
+        m = out["grad_memory"][which]
+        summary[which] = {
+            "line_median_s": statistics.median(r["median_s"] for r in t),
+            "line_process_medians_s": [r["median_s"] for r in t],
+            "compile_s": statistics.median(r["lower_s"] + r["compile_s"] for r in t),
+            "wavelength_nm": t[-1]["wavelength_nm"], "amplitude_nm": t[-1]["amplitude_nm"],
+            "n_steps": t[-1]["n_steps"],
+            "grad_compile_maxrss_increase_mib": statistics.median(r["maxrss_increase_mib"] for r in m),
+            "grad_compile_maxrss_increases_mib": [r["maxrss_increase_mib"] for r in m],
+            "grad_compile_s": statistics.median(r["compile_s"] for r in m),
+            "grad_warm_s": statistics.median(r["warm_median_s"] for r in m),
+            "grad_xla_temp_bytes": m[-1].get("temp_size_in_bytes"),
+            "smooth_amplitude_nm": m[-1].get("value_nm"),
+        }
+    summary["ratio_line"] = summary["new"]["line_median_s"] / summary["old"]["line_median_s"]
+    summary["ratio_grad_memory"] = (summary["new"]["grad_compile_maxrss_increase_mib"]
+                                    / summary["old"]["grad_compile_maxrss_increase_mib"])
+    summary["ratio_compile"] = summary["new"]["compile_s"] / summary["old"]["compile_s"]
+    summary["ratio_grad_compile"] = summary["new"]["grad_compile_s"] / summary["old"]["grad_compile_s"]
+    out["summary"] = summary
+    return out
+
+
+def baseline_table(res, quick, machine):
+    b = res.get("baseline", {})
+    if "error" in b:
+        return f"*The side-by-side run failed: {b['error']}*"
+    s = b["summary"]
+    old, new = s["old"], s["new"]
+    n_proc = len(old["line_process_medians_s"])
+    n_mem = len(old["grad_compile_maxrss_increases_mib"])
+    repeats = b["time"]["old"][0]["repeats"]
+
+    def ms_list(xs):
+        return ", ".join(f"{1e3 * x:.2f}" for x in xs) + " ms"
+
+    rows = [
+        (f"figure-3(a) default line, warm (median over {n_proc} process{'es' if n_proc > 1 else ''} of each "
+         f"one's median of {repeats} runs)",
+         _fmt_time(old["line_median_s"]), _fmt_time(new["line_median_s"]), f"{s['ratio_line']:.3f}"),
+        ("… each process's median, in run order", ms_list(old["line_process_medians_s"]),
+         ms_list(new["line_process_medians_s"]), ""),
+        ("compile of the line (lower + compile, median)", _fmt_time(old["compile_s"]), _fmt_time(new["compile_s"]),
+         f"{s['ratio_compile']:.3f}"),
+        (f"`value_and_grad` of the smooth A w.r.t. N0: peak RSS of compile + first run (median of {n_mem})",
+         f"+{old['grad_compile_maxrss_increase_mib']:.1f} MiB", f"+{new['grad_compile_maxrss_increase_mib']:.1f} MiB",
+         f"{s['ratio_grad_memory']:.3f}"),
+        ("… its compile time, warm run, XLA temp",
+         f"{old['grad_compile_s']:.2f} s, {_fmt_time(old['grad_warm_s'])}, {_mib(old['grad_xla_temp_bytes'])}",
+         f"{new['grad_compile_s']:.2f} s, {_fmt_time(new['grad_warm_s'])}, {_mib(new['grad_xla_temp_bytes'])}",
+         f"{s['ratio_grad_compile']:.3f} (compile)"),
+        ("λ, A of the line (nm); scan steps", f"{old['wavelength_nm']:.3f}, {old['amplitude_nm']:.5f}; {old['n_steps']}",
+         f"{new['wavelength_nm']:.3f}, {new['amplitude_nm']:.5f}; {new['n_steps']}", ""),
+    ]
+    ref = b["ref"] if b["commit"].startswith(b["ref"]) else f"{b['ref']} ({b['commit'][:7]})"
+    header = ("Measurement (fresh process each, old and new alternating)", f"old: {ref}",
+              f"new: {machine['tree']}", "new / old")
+    what = (f"The figure-3(a) default line (SmoothTracker, Δs σ/5, Δx σ/5, float32) before the solver redesign "
+            f"and now, measured by")
+    return benchlib.caption("bench_line.py", machine, quick, what) + "\n\n" + benchlib.markdown_table(header, rows)
+
+
+def _mib(n):
+    return "n/a" if n is None else f"{n / 2**20:.2f} MiB"
 
 
 # ---------------------------------------------------------------------------
@@ -491,10 +451,15 @@ def report(res):
             f"{_fmt(v['amplitude_nm_min'], '.4f')}–{_fmt(v['amplitude_nm_max'], '.4f')}",
             "(N0 range)", "(N0 range)",
         ))
+    def accurate_label(key, name):
+        if res.get(key, {}).get("as_accurate", True):
+            return f"NumPy reference, cheapest as accurate as {name} on 3(a)"
+        return f"NumPy reference, most accurate tried (none as accurate as {name} on 3(a))"
+
     for key, label in (
         ("numpy_equal", "NumPy reference, the default's resolution"),
-        ("numpy_accuracy", "NumPy reference, cheapest as accurate as default on 3(a)"),
-        ("numpy_fast_accuracy", "NumPy reference, cheapest as accurate as fast on 3(a)"),
+        ("numpy_accuracy", accurate_label("numpy_accuracy", "default")),
+        ("numpy_fast_accuracy", accurate_label("numpy_fast_accuracy", "fast")),
         ("numpy_default", "NumPy reference, its default"),
         ("numpy_converged", "NumPy reference, converged"),
     ):
@@ -518,13 +483,16 @@ def report(res):
         if "error" in s:
             add(f"Speed-up {label}", resolution, None, s)
         else:
+            bound = "" if r.get("as_accurate", True) else "≥ "  # NumPy less accurate there: a lower bound
             rows.append((f"Speed-up {label}", resolution,
-                         f"{_fmt(s.get('single_line'), '.1f')}× single line, "
-                         f"{_fmt(s.get('vmap_per_line'), '.1f')}× per line in vmap", "", "", "", ""))
+                         f"{bound}{_fmt(s.get('single_line'), '.1f')}× single line, "
+                         f"{bound}{_fmt(s.get('vmap_per_line'), '.1f')}× per line in vmap", "", "", "", ""))
     for key, label in (("grad_memory", "value_and_grad(smooth A) w.r.t. N0, one line"),
                        ("grad_memory_lean", f"the same with XLA_FLAGS={LEAN_COMPILE_FLAG}"),
                        ("forward_memory", "forward smooth A, one line (for comparison)")):
-        m = res.get(key, {})
+        if key not in res:  # not run (--quick)
+            continue
+        m = res[key]
         if "error" in m:
             add(label, res_of("smooth"), None, m)
             continue
@@ -545,67 +513,86 @@ def report(res):
 
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--repeats", type=int, default=7, help="warm repeats for a single line (>= 7)")
-    parser.add_argument("--vmap-lines", type=int, default=256)
-    parser.add_argument("--vmap-repeats", type=int, default=3)
-    parser.add_argument("--ref-repeats", type=int, default=3)
-    parser.add_argument("--output", type=Path, default=RESULTS)
-    parser.add_argument("--child", choices=("grad", "forward"), help=argparse.SUPPRESS)
+    parser.add_argument("--quick", action="store_true",
+                        help="a smoke check: fewer repeats and lines, a short NumPy ladder, one round old/new")
+    parser.add_argument("--repeats", type=int, help="warm repeats of a single line [7; quick 3]")
+    parser.add_argument("--vmap-lines", type=int, help="lines in the vmap stage [256; quick 8]")
+    parser.add_argument("--vmap-repeats", type=int, help="[3; quick 1]")
+    parser.add_argument("--ref-repeats", type=int, help="NumPy reference repeats [3; quick 1]")
+    parser.add_argument("--baseline", default=DEFAULT_BASELINE, metavar="REF",
+                        help=f"git ref of the old code to run side by side [{DEFAULT_BASELINE}: before the redesign]")
+    parser.add_argument("--no-baseline", action="store_true", help="skip the side-by-side stage")
+    parser.add_argument("--rounds", type=int, help="old/new process pairs for the line's time [3; quick 1]")
+    parser.add_argument("--memory-rounds", type=int, help="old/new process pairs for the gradient's memory [2; quick 1]")
+    parser.add_argument("--output-dir", type=Path, default=benchlib.RESULTS, help="[benchmarks/results]")
     args = parser.parse_args(argv)
-    if args.child:
-        _child(args.child)
-        return
+    q = args.quick
+    repeats = args.repeats or (3 if q else 7)
+    vmap_lines = args.vmap_lines or (8 if q else 256)
+    vmap_repeats = args.vmap_repeats or (1 if q else 3)
+    ref_repeats = args.ref_repeats or (1 if q else 3)
+    rounds = args.rounds or (1 if q else 3)
+    memory_rounds = args.memory_rounds or (1 if q else 2)
+    ladder = QUICK_LADDER if q else REF_LADDER
 
     t_start = time.perf_counter()
-    # The memory stages come first: a child's ru_maxrss starts at the parent's
-    # peak RSS at spawn time, so spawn them before this process imports JAX.
-    memory = {}
-    _stage(memory, "grad_memory", lambda: bench_memory("grad", 150))
-    _stage(memory, "forward_memory", lambda: bench_memory("forward", 100))
-    _stage(memory, "grad_memory_lean", lambda: bench_memory("grad", 150, LEAN_COMPILE_FLAG))
+    res = {"benchmark": "bench_line", "quick": q}
+    # The probes come first: a child's ru_maxrss starts at the parent's peak RSS at
+    # spawn time, so spawn them before this process imports JAX.
+    if args.no_baseline:
+        _stage(res, "grad_memory", lambda: probe(ROOT, "grad"))
+    else:
+        def run_baseline():
+            tree, commit = export_tree(args.baseline)
+            try:
+                out = side_by_side(tree, ROOT, rounds, memory_rounds, repeats)
+            finally:
+                shutil.rmtree(tree, ignore_errors=True)
+            return {"ref": args.baseline, "commit": commit, **out}
+
+        _stage(res, "baseline", run_baseline)
+        if "error" in res["baseline"]:
+            _stage(res, "grad_memory", lambda: probe(ROOT, "grad"))
+        else:
+            res["grad_memory"] = median_record(res["baseline"]["grad_memory"]["new"], "maxrss_increase_mib")
+    if not q:
+        _stage(res, "forward_memory", lambda: probe(ROOT, "forward"))
+        _stage(res, "grad_memory_lean", lambda: probe(ROOT, "grad", xla_flags=LEAN_COMPILE_FLAG))
 
     import rippljax as rj
     from rippljax.presets import ACCURACY_PRESETS
 
     fast = ACCURACY_PRESETS["fast"].tracker()
     scene = rj.figure_3("a")
-    res = {
-        "benchmark": "bench_line",
-        "scene": {
-            "figure": "3(a)",
-            "Gamma": float(scene.Gamma),
-            "length_um": float(scene.length_um),
-            "sigma_nm": float(scene.sigma_nm),
-            "length_over_sigma": float(scene.length_over_sigma),
-            "N_nm_s": float(scene.N_nm_s),
-            "N0_J_s": float(scene.N0_J_s),
-            "alpha": float(scene.alpha),
-        },
+    res["scene"] = {
+        "figure": "3(a)", "Gamma": float(scene.Gamma), "length_um": float(scene.length_um),
+        "sigma_nm": float(scene.sigma_nm), "length_over_sigma": float(scene.length_over_sigma),
+        "N_nm_s": float(scene.N_nm_s), "N0_J_s": float(scene.N0_J_s), "alpha": float(scene.alpha),
     }
-    res["machine"] = machine_info()
+    res["machine"] = machine = benchlib.machine_info()
     _stage(res, "compile", lambda: bench_compile(scene))
-    _stage(res, "smooth", lambda: bench_single(scene, rj.SmoothTracker(), args.repeats))
-    _stage(res, "fast", lambda: bench_single(scene, fast, args.repeats))
-    _stage(res, "quasistatic", lambda: bench_single(scene, rj.QuasistaticTracker(), args.repeats))
-    _stage(res, "vmap", lambda: bench_vmap(args.vmap_lines, args.vmap_repeats, float(scene.length_over_sigma)))
-    _stage(res, "vmap_fast", lambda: bench_vmap(args.vmap_lines, args.vmap_repeats, float(scene.length_over_sigma),
-                                                fast))
+    _stage(res, "smooth", lambda: bench_single(scene, rj.SmoothTracker(), repeats))
+    _stage(res, "fast", lambda: bench_single(scene, fast, repeats))
+    _stage(res, "quasistatic", lambda: bench_single(scene, rj.QuasistaticTracker(), repeats))
+    _stage(res, "vmap", lambda: bench_vmap(vmap_lines, vmap_repeats, float(scene.length_over_sigma)))
+    _stage(res, "vmap_fast", lambda: bench_vmap(vmap_lines, vmap_repeats, float(scene.length_over_sigma), fast))
     default = rj.SmoothTracker()
     _stage(res, "numpy_converged", lambda: bench_reference(scene, *REF_CONVERGED, 1))
-    _stage(res, "numpy_equal", lambda: bench_reference(scene, default.grid_step, default.support_step, args.ref_repeats))
-    _stage(res, "numpy_default", lambda: bench_reference(scene, *REF_DEFAULT, args.ref_repeats))
-    _stage(res, "numpy_ladder", lambda: numpy_ladder(scene, res["numpy_converged"]))
+    _stage(res, "numpy_equal", lambda: bench_reference(scene, default.grid_step, default.support_step, ref_repeats))
+    _stage(res, "numpy_default", lambda: bench_reference(scene, *REF_DEFAULT, ref_repeats))
+    _stage(res, "numpy_ladder", lambda: numpy_ladder(scene, res["numpy_converged"], ladder))
 
     def as_accurate(key):
         """The cheapest ladder resolution at least as accurate as res[key] on figure 3(a), re-timed."""
         target = worst_error(res[key], res["numpy_converged"])
-        ok = [r for r in res["numpy_ladder"]["rows"] if r["worst_error"] <= target]
-        if not ok:
-            raise RuntimeError(f"no NumPy resolution tried is as accurate as {key} ({100 * target:.3f} %)")
-        best = min(ok, key=lambda r: r["median_s"])
-        out = bench_reference(scene, best["dx_sigma"], best["ds_sigma"], args.ref_repeats)
+        rows = res["numpy_ladder"]["rows"]
+        ok = [r for r in rows if r["worst_error"] <= target]
+        # none as accurate: the most accurate one tried, flagged (the speed-up is then a lower bound)
+        best = min(ok, key=lambda r: r["median_s"]) if ok else min(rows, key=lambda r: r["worst_error"])
+        out = bench_reference(scene, best["dx_sigma"], best["ds_sigma"], ref_repeats)
         out["target_worst_error"] = target
         out["worst_error"] = best["worst_error"]
+        out["as_accurate"] = bool(ok)
         return out
 
     _stage(res, "numpy_accuracy", lambda: as_accurate("smooth"))
@@ -622,24 +609,19 @@ def main(argv=None):
     _stage(res, "speedup", lambda: speedup("numpy_equal", "smooth", "vmap"))
     _stage(res, "speedup_accuracy", lambda: speedup("numpy_accuracy", "smooth", "vmap"))
     _stage(res, "speedup_fast_accuracy", lambda: speedup("numpy_fast_accuracy", "fast", "vmap_fast"))
-    res.update(memory)
     res["total_wall_s"] = time.perf_counter() - t_start
 
-    table = report(res)
-    res["table_markdown"] = table
-    print(table)
-    m = res["machine"]
-    print(
-        f"\nMachine: {m.get('cpu_model', m['machine'])}, {m['cpu_count']} CPUs; {m['platform']}; "
-        f"Python {m['python']}, JAX {m['jax']} ({m['jax_backend']}, x64={m['jax_enable_x64']}), "
-        f"NumPy {m['numpy']}. Total {res['total_wall_s']:.0f} s."
-    )
-    try:
-        args.output.parent.mkdir(parents=True, exist_ok=True)
-        args.output.write_text(json.dumps(res, indent=2) + "\n")
-        print(f"Wrote {args.output}")
-    except OSError as error:
-        print(f"could not write {args.output}: {error}", file=sys.stderr)
+    what = ("Figure 3(a) (Γ = 0.6, L = 10 µm = 200σ): JAX in float32, warm medians after compile; the NumPy "
+            "reference (tests/reference_numpy.py, float64) run beside it; errors against the converged reference. "
+            "Measured by")
+    tables = {"line": benchlib.caption("bench_line.py", machine, q, what) + "\n\n" + report(res)}
+    if not args.no_baseline:
+        tables["line-baseline"] = baseline_table(res, q, machine)
+    for content in tables.values():
+        print(content + "\n")
+    print(f"Total {res['total_wall_s']:.0f} s.")
+    benchlib.write_results("line", title="One line of figure 3(a) (benchmarks/bench_line.py)", tables=tables,
+                           data=res, machine=machine, quick=q, out_dir=args.output_dir)
 
 
 if __name__ == "__main__":
