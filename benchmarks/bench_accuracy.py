@@ -3,7 +3,7 @@
 Run from the repository root (≈ 10-15 minutes on a loaded 2-core CPU):
 
     python benchmarks/bench_accuracy.py            # everything
-    python benchmarks/bench_accuracy.py --quick    # two rungs per solver, to check the script
+    python benchmarks/bench_accuracy.py --quick    # the three presets against a coarser reference (≈ 1 min)
 
 Three regimes (α = 1/2, σ = 50 nm, k = 2 N/m, v = 10 µm/s, N = 100 nm/s; Γ = N0/(kσv)):
 
@@ -20,24 +20,25 @@ damping times ε = γv/(kσ) — its bias against the quasi-static answer is phy
 Converged reference: ``QuasistaticTracker(support_step=0.002, grid_step=0.01)`` in
 float64; the same at twice the steps (0.004, 0.02) is reported beside it, and its
 difference bounds the reference's own error (the quasi-static slip time is first
-order in the support step).
+order in the support step). ``--quick`` uses (0.01, 0.04) and (0.02, 0.08)
+instead, so its errors below ≈ 0.1 % are the reference's, not the rung's.
 
 Per configuration and regime: λ and A (float32, the default precision), their
 relative error against the reference, the compile time (``jit(...).lower().compile()``),
 the warm time (median of ``--repeats`` runs after compile, ``block_until_ready``),
 and XLA's compiled memory (``memory_analysis()``: arguments + outputs + temporaries).
 The process's peak RSS is reported once (a per-configuration RSS would need a
-process per configuration). Writes ``benchmarks/results/accuracy.json`` and
-``.md`` and ``docs/accuracy_pareto.png``.
+process per configuration). A configuration is compiled once per line length
+(figure 3(a) and near Γ_c share the program). Writes
+``benchmarks/results/accuracy.json`` and ``.md`` (tables ``accuracy-presets``,
+``accuracy-reference``, ``accuracy-ladder``, ``accuracy-front``) and
+``docs/accuracy_pareto.png`` (``--quick``: ``benchmarks/results/accuracy_pareto_quick.png``).
 """
 
 from __future__ import annotations
 
 import argparse
-import json
 import math
-import os
-import platform
 import resource
 import statistics
 import sys
@@ -45,10 +46,10 @@ import time
 import traceback
 from pathlib import Path
 
+import benchlib
+
 HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent
-RESULTS_JSON = HERE / "results" / "accuracy.json"
-RESULTS_MD = HERE / "results" / "accuracy.md"
 FIGURE = ROOT / "docs" / "accuracy_pareto.png"
 
 REGIMES = {
@@ -74,7 +75,7 @@ LADDER = [
     ("quasistatic", dict(support_step=0.005, grid_step=0.04, newton_iterations=4)),  # the default
     ("quasistatic", dict(support_step=0.0025, grid_step=0.02, newton_iterations=4)),
 ]
-QUICK = [LADDER[0], LADDER[2], LADDER[9], LADDER[11]]
+QUICK = [LADDER[0], LADDER[2], LADDER[7]]  # the three presets
 #: hook for the diffrax dynamic tip: dimensionless damping ε and its resolution
 DYNAMIC = [
     dict(epsilon=0.03, support_step=0.02, grid_step=0.04),
@@ -84,6 +85,9 @@ DYNAMIC = [
 DYNAMIC_BUDGET_S = 20.0
 REFERENCE = dict(support_step=0.002, grid_step=0.01, newton_iterations=4)
 HALVED = dict(support_step=0.004, grid_step=0.02, newton_iterations=4)
+QUICK_REFERENCE = dict(support_step=0.01, grid_step=0.04, newton_iterations=4)
+QUICK_HALVED = dict(support_step=0.02, grid_step=0.08, newton_iterations=4)
+REGIME_LABELS = {"figure_3a": "figure 3(a)", "near_Gamma_c": "near Γ_c", "bumps": "bumps"}
 DEFAULTS = {"smooth": LADDER[2][1], "quasistatic": LADDER[11][1]}
 
 
@@ -113,30 +117,39 @@ def label(family, fields):
     return f"{family} Δs={fields['support_step']:g} Δx={fields['grid_step']:g} newton={fields['newton_iterations']}"
 
 
+#: Compiled programs by (configuration, L/σ, precision): regimes of one length share one.
+_COMPILED = {}
+
+
 def measure(jax, rj, family, fields, regime, repeats):
-    """Compile, run ``repeats`` warm times; λ, A and costs of one configuration on one regime."""
+    """Compile (once per length), run ``repeats`` warm times; λ, A and costs of one configuration on one regime."""
     scene = scene_for(rj, regime)
     solver = make_solver(rj, family, fields, scene)
-    layout = rj.layout_for(REGIMES[regime]["L_over_sigma"], solver)
+    L = REGIMES[regime]["L_over_sigma"]
+    key = (label(family, fields), L, bool(jax.config.jax_enable_x64))
+    if family == "dynamic" or key not in _COMPILED:  # the dynamic tip's damping is a leaf made from the scene
+        layout = rj.layout_for(L, solver)
 
-    def line(sc):
-        obs = rj.observables(rj.simulate(sc, solver, layout=layout))
-        return obs.wavelength_nm, obs.amplitude_nm, obs.n_slips, obs.rippled
+        def line(sc):  # the trackers' fields are all static: one label, one program
+            obs = rj.observables(rj.simulate(sc, solver, layout=layout))
+            return obs.wavelength_nm, obs.amplitude_nm, obs.n_slips, obs.rippled
 
-    t0 = time.perf_counter()
-    compiled = jax.jit(line).lower(scene).compile()
-    compile_s = time.perf_counter() - t0
-    memory = None
-    try:
-        m = compiled.memory_analysis()
-        memory = {
-            "argument_bytes": int(m.argument_size_in_bytes),
-            "output_bytes": int(m.output_size_in_bytes),
-            "temp_bytes": int(m.temp_size_in_bytes),
-        }
-        memory["total_bytes"] = sum(memory.values())
-    except Exception:  # memory_analysis is backend-dependent
-        pass
+        t0 = time.perf_counter()
+        compiled = jax.jit(line).lower(scene).compile()
+        compile_s = time.perf_counter() - t0
+        memory = None
+        try:
+            m = compiled.memory_analysis()
+            memory = {
+                "argument_bytes": int(m.argument_size_in_bytes),
+                "output_bytes": int(m.output_size_in_bytes),
+                "temp_bytes": int(m.temp_size_in_bytes),
+            }
+            memory["total_bytes"] = sum(memory.values())
+        except Exception:  # memory_analysis is backend-dependent
+            pass
+        _COMPILED[key] = (compiled, compile_s, memory, layout)
+    compiled, compile_s, memory, layout = _COMPILED.pop(key) if family == "dynamic" else _COMPILED[key]
     out = jax.block_until_ready(compiled(scene))  # first run (not timed as warm)
     warm = []
     for _ in range(repeats):
@@ -204,63 +217,82 @@ def wired_presets(configs):
     return presets
 
 
-def markdown(result):
+def _pct(x, spec="+.3f"):
+    return "—" if x is None or not math.isfinite(x) else f"{100 * x:{spec}} %"
+
+
+def _ms(s):
+    return "—" if s is None else f"{1e3 * s:.1f} ms"
+
+
+def tables(result, machine, quick):
+    """The results' tables: {table_id: caption + markdown}."""
     ref = result["reference"]
-    lines = ["# Accuracy against time (benchmarks/bench_accuracy.py)", ""]
-    m = result["machine"]
-    lines.append(f"Machine: {m['cpu_count']} CPUs, {m['platform']}, Python {m['python']}, JAX {m['jax']} "
-                 f"({m['backend']}); ladder in float32, reference in float64; warm = median of {result['repeats']}.")
-    lines.append("")
-    lines.append("Converged reference (QuasistaticTracker, float64) and its halving check:")
-    lines.append("")
-    lines.append("| regime | Γ | L/σ | λ (nm) | A (nm) | λ at 2× steps | A at 2× steps | λ diff | A diff |")
-    lines.append("|---|---|---|---|---|---|---|---|---|")
+    what = (f"λ and A over three regimes (figure 3(a) Γ 0.6 on 200σ; near Γ_c, Γ 0.58 on 200σ; bumps, Γ 1.5 on "
+            f"400σ) against the converged reference ({result['reference_definition']}); the ladder in float32, "
+            f"warm = median of {result['repeats']} after compile. Measured by")
+    cap = benchlib.caption("bench_accuracy.py", machine, quick, what)
+    out = {}
+
+    rows = []
+    for preset, p in result["presets"].items():
+        f = p["fields"]
+        regimes = p["regimes"]
+        worst_regime = max(regimes, key=lambda r: regimes[r]["err"])
+        rows.append((f"`{preset}`", f"SmoothTracker, Δs {f['support_step']:g}, Δx {f['grid_step']:g}, "
+                     f"{f['newton_iterations']} Newton iteration{'s' if f['newton_iterations'] > 1 else ''}"
+                     + (" (float64 as wired; measured here in float32)" if p["x64"] else ""),
+                     f"{_pct(p['worst_err'], '.3f')} ({REGIME_LABELS[worst_regime]})",
+                     *(_pct(regimes.get(r, {}).get("err"), ".3f") for r in REGIMES),
+                     _ms(p["warm_s_figure_3a"]), _ms(regimes.get("bumps", {}).get("warm_s"))))
+    out["accuracy-presets"] = cap + "\n\n" + benchlib.markdown_table(
+        ("preset (`--accuracy`)", "solver and steps (σ)", "worst error of λ, A (regime)",
+         *(REGIME_LABELS[r] for r in REGIMES), "warm 3(a)", "warm bumps"), rows)
+
+    rows = []
     for regime, r in ref.items():
         h = result["halved"][regime]
-        lines.append(
-            f"| {regime} | {REGIMES[regime]['Gamma']} | {REGIMES[regime]['L_over_sigma']:g} | {r['wavelength_nm']:.3f} | "
-            f"{r['amplitude_nm']:.5f} | {h['wavelength_nm']:.3f} | {h['amplitude_nm']:.5f} | "
-            f"{100 * relative(h['wavelength_nm'], r['wavelength_nm']):+.4f} % | "
-            f"{100 * relative(h['amplitude_nm'], r['amplitude_nm']):+.4f} % |"
-        )
-    lines.append("")
-    lines.append("| configuration | regime | λ (nm) | A (nm) | λ err | A err | warm (ms) | compile (s) | XLA memory (MiB) |")
-    lines.append("|---|---|---|---|---|---|---|---|---|")
+        rows.append((REGIME_LABELS[regime], REGIMES[regime]["Gamma"], f"{REGIMES[regime]['L_over_sigma']:g}",
+                     f"{r['wavelength_nm']:.3f}", f"{r['amplitude_nm']:.5f}", f"{h['wavelength_nm']:.3f}",
+                     f"{h['amplitude_nm']:.5f}", _pct(relative(h["wavelength_nm"], r["wavelength_nm"]), "+.4f"),
+                     _pct(relative(h["amplitude_nm"], r["amplitude_nm"]), "+.4f")))
+    out["accuracy-reference"] = cap + "\n\n" + benchlib.markdown_table(
+        ("regime", "Γ", "L/σ", "λ (nm)", "A (nm)", "λ at 2× steps", "A at 2× steps", "λ diff", "A diff"), rows)
+
+    rows = []
     for row in result["rows"]:
         if "error" in row:
-            lines.append(f"| {row['label']} | {row['regime']} | error: {row['error']} | | | | | | |")
+            rows.append((row["label"], row["regime"], f"error: {row['error']}", "", "", "", "", "", ""))
             continue
         mem = row["xla_memory"]["total_bytes"] / 2**20 if row.get("xla_memory") else float("nan")
         lam = "—" if row["wavelength_nm"] is None else f"{row['wavelength_nm']:.3f}"
-        el = "—" if row["rel_err_wavelength"] is None else f"{100 * row['rel_err_wavelength']:+.3f} %"
-        lines.append(
-            f"| {row['label']} | {row['regime']} | {lam} | {row['amplitude_nm']:.5f} | {el} | "
-            f"{100 * row['rel_err_amplitude']:+.3f} % | {1e3 * row['warm_median_s']:.1f} | {row['compile_s']:.2f} | {mem:.2f} |"
-        )
-    lines.append("")
-    lines.append("Worst error over the three regimes (max of |λ err|, |A err|) against the figure-3(a) warm time; "
-                 "Pareto front marked *:")
-    lines.append("")
-    lines.append("| configuration | worst error | warm 3(a) (ms) | warm bumps (ms) | compile (s) | front |")
-    lines.append("|---|---|---|---|---|---|")
+        rows.append((row["label"], REGIME_LABELS[row["regime"]], lam, f"{row['amplitude_nm']:.5f}", _pct(row["rel_err_wavelength"]),
+                     _pct(row["rel_err_amplitude"]), f"{1e3 * row['warm_median_s']:.1f}", f"{row['compile_s']:.2f}",
+                     f"{mem:.2f}"))
+    out["accuracy-ladder"] = cap + "\n\n" + benchlib.markdown_table(
+        ("configuration", "regime", "λ (nm)", "A (nm)", "λ err", "A err", "warm (ms)", "compile (s)",
+         "XLA memory (MiB)"), rows)
+
+    rows = []
     configs = result["configs"]
     for name, c in sorted(configs.items(), key=lambda kv: kv[1]["warm_s_figure_3a"] or math.inf):
-        front = "*" if name in result["pareto_front"] else ""
         bumps = c["regimes"].get("bumps", {}).get("warm_s")
-        lines.append(f"| {name} | {100 * c['worst_err']:.3f} % | {1e3 * (c['warm_s_figure_3a'] or math.nan):.1f} | "
-                     f"{1e3 * (bumps or math.nan):.1f} | {c['compile_s_max']:.2f} | {front} |")
-    lines.append("")
-    lines.append("The presets as wired (`--accuracy`; measured here in float32; precise runs in float64):")
-    lines.append("")
-    for preset, p in result["presets"].items():
-        lines.append(f"- `{preset}`: {p['config']} — worst error {100 * p['worst_err']:.3f} %, "
-                     f"figure-3(a) warm {1e3 * p['warm_s_figure_3a']:.1f} ms")
+        rows.append((name, _pct(c["worst_err"], ".3f"), f"{1e3 * (c['warm_s_figure_3a'] or math.nan):.1f}",
+                     f"{1e3 * (bumps or math.nan):.1f}", f"{c['compile_s_max']:.2f}",
+                     "*" if name in result["pareto_front"] else ""))
+    out["accuracy-front"] = (cap + " *Worst error over the three regimes (the larger of λ's and A's) against the "
+                             "figure-3(a) warm time; the Pareto front marked \\*.*\n\n" + benchlib.markdown_table(
+        ("configuration", "worst error", "warm 3(a) (ms)", "warm bumps (ms)", "compile (s)", "front"), rows))
+    return out
+
+
+def notes(result):
+    text = []
     if result.get("dynamic_note"):
-        lines.append("")
-        lines.append(result["dynamic_note"])
-    lines.append("")
-    lines.append(f"Peak RSS of the benchmark process: {result['peak_rss_mib']:.0f} MiB. Total run {result['total_s']:.0f} s.")
-    return "\n".join(lines) + "\n"
+        text.append(result["dynamic_note"])
+    text.append(f"Peak RSS of the benchmark process: {result['peak_rss_mib']:.0f} MiB. "
+                f"Total run {result['total_s']:.0f} s.")
+    return text
 
 
 def plot(result, path):
@@ -310,10 +342,11 @@ def plot(result, path):
 
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    parser.add_argument("--quick", action="store_true", help="two rungs per tracker (checks the script)")
+    parser.add_argument("--quick", action="store_true",
+                        help="the three presets, no dynamic tip, a coarser reference (a smoke check)")
     parser.add_argument("--repeats", type=int, default=3, help="warm runs per configuration (median) [3]")
     parser.add_argument("--no-dynamic", action="store_true", help="skip the dynamic tip even if it exists")
-    parser.add_argument("--out", type=Path, default=RESULTS_JSON, help="JSON output [benchmarks/results/accuracy.json]")
+    parser.add_argument("--output-dir", type=Path, default=benchlib.RESULTS, help="[benchmarks/results]")
     args = parser.parse_args(argv)
     if args.repeats < 3:
         parser.error("--repeats: at least 3")
@@ -326,9 +359,10 @@ def main(argv=None):
     sys.stderr.write(f"rippljax from {rj.__file__}\n")
     sys.stderr.write("reference runs (float64) ...\n")
     reference, halved, reference_rows = {}, {}, []
+    ref_fields, halved_fields = (QUICK_REFERENCE, QUICK_HALVED) if args.quick else (REFERENCE, HALVED)
     with jax.enable_x64(True):
         for regime in REGIMES:
-            for store, fields in ((reference, REFERENCE), (halved, HALVED)):
+            for store, fields in ((reference, ref_fields), (halved, halved_fields)):
                 t0 = time.perf_counter()
                 row = measure(jax, rj, "quasistatic", fields, regime, repeats=1)
                 store[regime] = row
@@ -352,13 +386,13 @@ def main(argv=None):
                 f"warm {1e3 * row['warm_median_s']:.1f} ms, compile {row['compile_s']:.1f} s") + "\n")
 
     dynamic_note = None
-    if args.no_dynamic:
-        dynamic_note = "The dynamic tip was skipped (--no-dynamic)."
+    if args.no_dynamic or args.quick:
+        dynamic_note = f"The dynamic tip was skipped ({'--quick' if args.quick else '--no-dynamic'})."
     elif not hasattr(rj, "DynamicTip"):
         dynamic_note = "rippljax.DynamicTip does not exist in this checkout: the dynamic-tip rows are missing."
     else:
         over_budget = False
-        for fields in DYNAMIC[:1] if args.quick else DYNAMIC:
+        for fields in DYNAMIC:
             if over_budget:
                 break
             for regime in REGIMES:
@@ -385,14 +419,13 @@ def main(argv=None):
     complete = {n: c for n, c in configs.items() if c["complete"] and math.isfinite(c["worst_err"])}
     names = list(complete)
     front_idx = pareto([(complete[n]["warm_s_figure_3a"], complete[n]["worst_err"]) for n in names])
+    machine = benchlib.machine_info()
     result = {
-        "machine": {
-            "cpu_count": os.cpu_count(), "platform": platform.platform(), "python": platform.python_version(),
-            "jax": jax.__version__, "backend": jax.default_backend(),
-        },
         "regimes": REGIMES,
         "scene": {"sigma_nm": SIGMA_NM, "N_nm_s": N_NM_S, "k_N_m": K_N_M, "v_um_s": V_UM_S, "alpha": 0.5},
-        "reference_definition": f"QuasistaticTracker({REFERENCE}) in float64; halving check at {HALVED}",
+        "reference_definition": (f"QuasistaticTracker, Δs {ref_fields['support_step']:g}σ, Δx {ref_fields['grid_step']:g}σ, "
+                                 f"float64; halving check at Δs {halved_fields['support_step']:g}σ, "
+                                 f"Δx {halved_fields['grid_step']:g}σ"),
         "reference": {r: {k: v[k] for k in ("wavelength_nm", "amplitude_nm", "n_slips", "warm_median_s")} for r, v in reference.items()},
         "halved": {r: {k: v[k] for k in ("wavelength_nm", "amplitude_nm", "n_slips", "warm_median_s")} for r, v in halved.items()},
         "reference_rows": reference_rows,
@@ -406,12 +439,15 @@ def main(argv=None):
         "quick": args.quick,
     }
     result["total_s"] = time.perf_counter() - start
-    args.out.parent.mkdir(parents=True, exist_ok=True)
-    args.out.write_text(json.dumps(result, indent=1, default=float))
-    text = markdown(result)
-    args.out.with_suffix(".md").write_text(text)
-    plot(result, FIGURE if args.out == RESULTS_JSON else args.out.with_suffix(".png"))
-    print(text)
+    out = tables(result, machine, args.quick)
+    for content in out.values():
+        print(content + "\n")
+    benchlib.write_results("accuracy", title="Accuracy against time (benchmarks/bench_accuracy.py)", tables=out,
+                           data=result, machine=machine, quick=args.quick, out_dir=args.output_dir,
+                           notes=notes(result))
+    figure = FIGURE if not args.quick and args.output_dir == benchlib.RESULTS else \
+        Path(args.output_dir) / f"accuracy_pareto{'_quick' if args.quick else ''}.png"
+    plot(result, figure)
     return 0
 
 

@@ -2,8 +2,9 @@
 
 Run: ``python benchmarks/bench_sweep.py [--quick]``. Warm numbers are medians
 after a first (compiling) run; the Python loop over the single-line simulator
-runs in the same process as the baseline. Prints a Markdown table and writes
-benchmarks/results/sweep.json.
+runs in the same process as the baseline, and the one-device-per-core rows in a
+child process (XLA reads the device count at start-up). Prints the table and
+writes benchmarks/results/sweep.json and sweep.md (table ``sweep``).
 """
 
 from __future__ import annotations
@@ -11,16 +12,16 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import pathlib
-import platform
 import statistics
 import subprocess
 import sys
 import time
+from pathlib import Path
 
 import jax
 import numpy as np
 
+import benchlib
 import rippljax as rj
 from rippljax.cli.sweep import SWEEP_PARAMS
 from rippljax.presets import ACCURACY_PRESETS
@@ -39,7 +40,7 @@ def timed(fn, repeats):
     return first, statistics.median(warm)
 
 
-#: The ``--accuracy fast`` tracker (rippljax/_presets.py): Δs 0.2σ, Δx 0.4σ.
+#: The ``--accuracy fast`` tracker (rippljax/presets.py): Δs 0.2σ, Δx 0.4σ.
 FAST = ACCURACY_PRESETS["fast"].tracker()
 
 
@@ -89,23 +90,25 @@ def sharded(repeats):
     return json.loads(child.stdout.strip().splitlines()[-1])
 
 
-def main():
-    parser = argparse.ArgumentParser()
+def main(argv=None):
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--quick", action="store_true", help="fewer points and repeats (a smoke run)")
-    args = parser.parse_args()
+    parser.add_argument("--output-dir", type=Path, default=benchlib.RESULTS, help="[benchmarks/results]")
+    args = parser.parse_args(argv)
     repeats = 1 if args.quick else 3
     scene = rj.figure_3("a")
-    rows, record = [], {"machine": f"{platform.processor() or platform.machine()}, {os.cpu_count()} cores",
-                        "jax": jax.__version__}
+    machine = benchlib.machine_info()
+    rows, record = [], {"repeats": repeats}
 
     num = 16 if args.quick else 64
     first, warm = timed(lambda: figure_4(scene, num), repeats)
     distinct = 1 + 2 * num  # N with N0/N fixed keeps Γ: one line; v and k: one line per point
     rows.append((f"figure 4: 3 × {num} points ({distinct} distinct lines), 10 µm", f"{warm:.2f} s warm (first {first:.1f} s)"))
     record["figure_4"] = {"points": 3 * num, "distinct_lines": distinct, "first_s": first, "warm_s": warm}
-    first, warm = timed(lambda: figure_4(scene, num, FAST), repeats)
-    rows.append((f"figure 4, `--accuracy fast` (Δs 0.2σ, Δx 0.4σ)", f"{warm:.2f} s warm (first {first:.1f} s)"))
-    record["figure_4_fast"] = {"points": 3 * num, "distinct_lines": distinct, "first_s": first, "warm_s": warm}
+    if not args.quick:
+        first, warm = timed(lambda: figure_4(scene, num, FAST), repeats)
+        rows.append((f"figure 4, `--accuracy fast` (Δs 0.2σ, Δx 0.4σ)", f"{warm:.2f} s warm (first {first:.1f} s)"))
+        record["figure_4_fast"] = {"points": 3 * num, "distinct_lines": distinct, "first_s": first, "warm_s": warm}
 
     # throughput: batch sizes against a Python loop over single lines (figure 3(a) resolution)
     loop_lines = 4 if args.quick else 8
@@ -116,7 +119,7 @@ def main():
     rows.append((f"Python loop over single lines ({loop_lines})", f"{loop_rate:.1f} lines/s"))
     record["loop_lines_per_s"] = loop_rate
     record["batch"] = {}
-    for batch in ((8, 32) if args.quick else (8, 32, 64, 128)):
+    for batch in ((32,) if args.quick else (8, 32, 64, 128)):
         k = np.linspace(1.4, 2.2, batch)
         _, s = timed(lambda: sweep(scene, {"k_N_m": k}, chunk_size=batch, progress=False), repeats)
         rate = batch / s
@@ -145,21 +148,21 @@ def main():
     record["length"] = {}
     batch = 32
     k = np.linspace(1.4, 2.2, batch)
-    for length in ((5.0, 10.0) if args.quick else (2.5, 5.0, 10.0, 20.0)):
+    for length in ((10.0,) if args.quick else (2.5, 5.0, 10.0, 20.0)):
         sc = scene.replace(length_um=length)
         _, s = timed(lambda: sweep(sc, {"k_N_m": k}, chunk_size=batch, progress=False), repeats)
         rows.append((f"sweep, batch {batch}, {length:g} µm", f"{s / batch * 1e3:.1f} ms/line"))
         record["length"][length] = s / batch
 
     default = rj.SmoothTracker()
-    print(f"Machine: {record['machine']}, JAX {record['jax']}, float32, smooth tracker at its default "
-          f"(Δs {default.support_step:g}σ, Δx {default.grid_step:g}σ) unless a row says fast\n")
-    print("| Measurement | Value |\n|---|---|")
-    for name, value in rows:
-        print(f"| {name} | {value} |")
-    out = pathlib.Path(__file__).parent / "results" / "sweep.json"
-    if not args.quick:
-        out.write_text(json.dumps(record, indent=2))
+    what = (f"Float32, the smooth tracker at its default (Δs {default.support_step:g}σ, Δx {default.grid_step:g}σ) "
+            f"unless a row says fast; warm medians of {repeats} after a first run; the Python-loop baseline in the "
+            "same process. Measured by")
+    tables = {"sweep": benchlib.caption("bench_sweep.py", machine, args.quick, what) + "\n\n"
+              + benchlib.markdown_table(("Measurement", "Value"), rows)}
+    print(tables["sweep"])
+    benchlib.write_results("sweep", title="Sweeps (benchmarks/bench_sweep.py)", tables=tables, data=record,
+                           machine=machine, quick=args.quick, out_dir=args.output_dir)
 
 
 if __name__ == "__main__":
