@@ -28,6 +28,10 @@ Stages of ``line``:
    first), and XLA's ``memory_analysis()``; again with XLA's legacy CPU emitters
    (LEAN_COMPILE_FLAG); the forward pass alone for comparison.
 
+``--quick`` runs 3 repeats, 8 lines in vmap, a three-rung NumPy ladder, one
+old/new round, and skips the quasistatic tracker, the fast vmap, the NumPy
+reference's own default and the two extra memory probes.
+
 ``line-baseline`` (issue 14.8: the figure-3(a) line no slower, the gradient
 compiled in no more memory): the tree of ``--baseline REF`` (default 35f14dd,
 the commit before the solver redesign) is exported with ``git archive REF | tar
@@ -436,11 +440,15 @@ def report(res):
         ("fast", "`--accuracy fast` (SmoothTracker), one line, warm median"),
         ("quasistatic", "QuasistaticTracker, one line, warm median"),
     ):
-        r = res.get(key, {"error": "not run"})
+        if key not in res:  # not run (--quick)
+            continue
+        r = res[key]
         add(f"{label} (n={r.get('repeats', '?')})", res_of(key),
             None if "error" in r else _fmt_time(r["median_s"]), r, r.get("wavelength_nm"), r.get("amplitude_nm"))
     for key, label, of in (("vmap", "vmap, default", "smooth"), ("vmap_fast", "vmap, fast", "fast")):
-        v = res.get(key, {"error": "not run"})
+        if key not in res:
+            continue
+        v = res[key]
         if "error" in v:
             add(label, res_of(of), None, v)
             continue
@@ -463,7 +471,9 @@ def report(res):
         ("numpy_default", "NumPy reference, its default"),
         ("numpy_converged", "NumPy reference, converged"),
     ):
-        r = res.get(key, {"error": "not run"})
+        if key not in res:
+            continue
+        r = res[key]
         n = r.get("repeats", "?")
         resolution = f"ds {r['ds_sigma']:g}, dx {r['dx_sigma']:g}" if "ds_sigma" in r else "—"
         add(f"{label} ({'once' if n == 1 else f'median of {n}'})", resolution,
@@ -484,9 +494,10 @@ def report(res):
             add(f"Speed-up {label}", resolution, None, s)
         else:
             bound = "" if r.get("as_accurate", True) else "≥ "  # NumPy less accurate there: a lower bound
-            rows.append((f"Speed-up {label}", resolution,
-                         f"{bound}{_fmt(s.get('single_line'), '.1f')}× single line, "
-                         f"{bound}{_fmt(s.get('vmap_per_line'), '.1f')}× per line in vmap", "", "", "", ""))
+            value = f"{bound}{_fmt(s.get('single_line'), '.1f')}× single line"
+            if s.get("vmap_per_line") is not None:
+                value += f", {bound}{s['vmap_per_line']:.1f}× per line in vmap"
+            rows.append((f"Speed-up {label}", resolution, value, "", "", "", ""))
     for key, label in (("grad_memory", "value_and_grad(smooth A) w.r.t. N0, one line"),
                        ("grad_memory_lean", f"the same with XLA_FLAGS={LEAN_COMPILE_FLAG}"),
                        ("forward_memory", "forward smooth A, one line (for comparison)")):
@@ -573,13 +584,16 @@ def main(argv=None):
     _stage(res, "compile", lambda: bench_compile(scene))
     _stage(res, "smooth", lambda: bench_single(scene, rj.SmoothTracker(), repeats))
     _stage(res, "fast", lambda: bench_single(scene, fast, repeats))
-    _stage(res, "quasistatic", lambda: bench_single(scene, rj.QuasistaticTracker(), repeats))
+    if not q:  # --quick keeps under a minute without these three
+        _stage(res, "quasistatic", lambda: bench_single(scene, rj.QuasistaticTracker(), repeats))
     _stage(res, "vmap", lambda: bench_vmap(vmap_lines, vmap_repeats, float(scene.length_over_sigma)))
-    _stage(res, "vmap_fast", lambda: bench_vmap(vmap_lines, vmap_repeats, float(scene.length_over_sigma), fast))
+    if not q:
+        _stage(res, "vmap_fast", lambda: bench_vmap(vmap_lines, vmap_repeats, float(scene.length_over_sigma), fast))
     default = rj.SmoothTracker()
     _stage(res, "numpy_converged", lambda: bench_reference(scene, *REF_CONVERGED, 1))
     _stage(res, "numpy_equal", lambda: bench_reference(scene, default.grid_step, default.support_step, ref_repeats))
-    _stage(res, "numpy_default", lambda: bench_reference(scene, *REF_DEFAULT, ref_repeats))
+    if not q:
+        _stage(res, "numpy_default", lambda: bench_reference(scene, *REF_DEFAULT, ref_repeats))
     _stage(res, "numpy_ladder", lambda: numpy_ladder(scene, res["numpy_converged"], ladder))
 
     def as_accurate(key):
