@@ -151,7 +151,7 @@ def main(argv=None):
     for length in ((10.0,) if args.quick else (2.5, 5.0, 10.0, 20.0)):
         sc = scene.replace(length_um=length)
         _, s = timed(lambda: sweep(sc, {"k_N_m": k}, chunk_size=batch, progress=False), repeats)
-        rows.append((f"sweep, batch {batch}, {length:g} µm", f"{s / batch * 1e3:.1f} ms/line"))
+        rows.append((f"cost per line: sweep, batch {batch}, {length:g} µm lines", f"{s / batch * 1e3:.1f} ms/line"))
         record["length"][length] = s / batch
 
     default = rj.SmoothTracker()

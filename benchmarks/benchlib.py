@@ -130,7 +130,9 @@ def machine_line(m):
     cores = m.get("cpu_affinity") or m.get("cpu_count")
     jax_part = f"JAX {m['jax']} ({m.get('jax_backend', '?')}, {'float64' if m.get('jax_enable_x64') else 'float32'})" \
         if "jax" in m else "JAX not loaded"
-    return f"{m.get('cpu_model')}, {cores} cores; {jax_part}; {m['date']}; code {m['tree']}"
+    load = m.get("load_average_1min")
+    load_part = "" if load is None else f" (load {load:.1f} at the start)"
+    return f"{m.get('cpu_model')}, {cores} cores{load_part}; {jax_part}; {m['date']}; code {m['tree']}"
 
 
 def caption(script, m, quick, what):
