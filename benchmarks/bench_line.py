@@ -327,6 +327,7 @@ def side_by_side(old_tree, new_tree, rounds, memory_rounds, repeats):
         summary[which] = {
             "line_median_s": statistics.median(r["median_s"] for r in t),
             "line_process_medians_s": [r["median_s"] for r in t],
+            "line_process_min_s": [r["min_s"] for r in t],
             "compile_s": statistics.median(r["lower_s"] + r["compile_s"] for r in t),
             "wavelength_nm": t[-1]["wavelength_nm"], "amplitude_nm": t[-1]["amplitude_nm"],
             "n_steps": t[-1]["n_steps"],
@@ -365,6 +366,9 @@ def baseline_table(res, quick, machine):
          _fmt_time(old["line_median_s"]), _fmt_time(new["line_median_s"]), f"{s['ratio_line']:.3f}"),
         ("… each process's median, in run order", ms_list(old["line_process_medians_s"]),
          ms_list(new["line_process_medians_s"]), ""),
+        ("… each process's fastest run (less sensitive to a loaded machine)", ms_list(old["line_process_min_s"]),
+         ms_list(new["line_process_min_s"]),
+         f"{statistics.median(new['line_process_min_s']) / statistics.median(old['line_process_min_s']):.3f}"),
         ("compile of the line (lower + compile, median)", _fmt_time(old["compile_s"]), _fmt_time(new["compile_s"]),
          f"{s['ratio_compile']:.3f}"),
         (f"`value_and_grad` of the smooth A w.r.t. N0: peak RSS of compile + first run (median of {n_mem})",
