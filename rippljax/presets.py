@@ -1,24 +1,20 @@
-"""Named accuracy presets (``--accuracy fast|default|precise``), measured in benchmarks/bench_accuracy.py.
+"""Named accuracy presets (``--accuracy fast|default|precise``): resolutions of the smooth tracker.
 
-Worst error of λ and A over figure 3(a), Γ = 0.58 (near Γ_c) and bumps
-(Γ = 1.5), against the quasistatic tracker at Δs = 0.002σ, Δx = 0.01σ in
-float64 (itself converged to ≈ 0.02 %), and the figure-3(a) warm time
-(docs/sections/accuracy.md has the measured table):
+Each preset is a support step Δs, a grid step Δx (in σ), Newton iterations per
+root and the float width. Their accuracy (worst error of λ and A over figure
+3(a), the onset and bumps, against a converged reference) and their cost are
+measured by ``benchmarks/bench_accuracy.py`` and ``bench_line.py``; the tables
+are in ``benchmarks/results/`` and the README.
 
-- fast: Δs = 0.2σ, Δx = 0.4σ: 0.50 % (bumps; figure 3(a) 0.06 %), a coarser
-  grid than default for sweeps (under vmap the cost goes with the window). Its
-  forward map wiggles with each slip's phase on the grid, so its gradients are
-  not the converged derivative: differentiate and fit with default.
-- default: Δs = 0.2σ, Δx = 0.2σ: 0.34 % (bumps; figure 3(a) 0.06 %), about 9 ms
-  a line; AD within 1.5 % of converged finite differences on the 10 µm line.
-  Γ_c comes out 1.4 % high (0.565 against 0.557): the critical-value commands
-  use a finer step of their own, and ``rippljax simulate`` re-runs a line near
-  the onset at it.
-- precise: Δs = 0.02σ, Δx = 0.04σ in float64: ≈ 0.01 %, at the reference's floor.
+- fast: the default's support step on a grid twice as coarse, for forward
+  runs and sweeps (under ``vmap`` the cost goes with the window). Its forward
+  map carries each slip's phase on the grid, so its gradients are not the
+  converged derivative: differentiate and fit with default.
+- default: what every entry point uses unless told otherwise; accurate and
+  differentiable at Δs = Δx = σ/5.
+- precise: ten times finer support step, float64: the reference's floor.
 
-fast and default take one Newton iteration per root: the roots start from
-predictions a step ahead, and a second iteration changed λ and A by < 1e-6.
-The dynamic tip's steps are bounded (0.1σ, 0.2σ), so it has presets of its own.
+The dynamic tip resolves its own ODE and has presets of its own.
 """
 
 from __future__ import annotations
