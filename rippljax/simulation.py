@@ -37,6 +37,9 @@ class Simulation(eqx.Module):
             :func:`rippljax.observables`.
         tip_nm, support_nm, time_s, lateral_force_nN: per-step records, ``None``
             unless the scene's outputs ask for them.
+        exposure_s: with a viscoplastic τ, the exposure e(x) (s) on the grid
+            after the line (what a scan program carries to the next pass as
+            :class:`rippljax.model.scene.Exposure`); None without τ.
         complete: whether the support reached the line's end and every slip was
             logged (the scan and the slip log are sized for the densest slips a
             line can have; a line beyond that ends short, and its observables would
@@ -52,6 +55,7 @@ class Simulation(eqx.Module):
     time_s: jax.Array | None = None
     lateral_force_nN: jax.Array | None = None
     complete: jax.Array | bool = True
+    exposure_s: jax.Array | None = None
 
 
 #: Shortest line (σ): its steady part, the middle 60 %, then spans 3σ (75 grid nodes).
@@ -143,8 +147,27 @@ def line_of(scene: Scene, layout: Layout) -> Line:
     initial = None
     if scene.initial_surface is not None:
         initial = initial_fields(scene, length, layout.n_nodes)
+    exposure = None
+    if scene.initial_exposure is not None and tau is not None:
+        exposure = initial_exposure_fields(scene, length, layout.n_nodes)
     return Line(Gamma=jnp.asarray(scene.Gamma, dtype), alpha=jnp.asarray(scene.alpha, dtype), length=length,
-                scene=scene, record=scene.outputs.per_step, tau=tau, initial=initial)
+                scene=scene, record=scene.outputs.per_step, tau=tau, initial=initial, initial_exposure=exposure)
+
+
+def _on_grid(x_nm, values, scene, length, n_nodes: int):
+    """A profile interpolated linearly to the solver's nodes (held at its end values beyond the given x)."""
+    dtype = length.dtype
+    dx = grid_spacing(length, n_nodes)
+    xi = grid_origin(dtype) + jnp.arange(n_nodes) * dx
+    return jnp.interp(xi * scene.sigma_nm, jnp.asarray(x_nm, dtype), jnp.asarray(values, dtype)), dx
+
+
+def initial_exposure_fields(scene: Scene, length, n_nodes: int) -> Fields:
+    """e and e′ of the scene's initial exposure on the solver's grid, e in units of σ/v (e·v/σ from seconds)."""
+    exposure = scene.initial_exposure
+    e_s, dx = _on_grid(exposure.x_nm, exposure.time_s, scene, length, n_nodes)
+    e = e_s * (scene.v_um_s * 1e3 / scene.sigma_nm)
+    return Fields(e, jnp.gradient(e, dx))
 
 
 def initial_fields(scene: Scene, length, n_nodes: int) -> Fields:
@@ -177,6 +200,7 @@ def _simulate(scene: Scene, solver: AbstractTipSolver, layout: Layout) -> Simula
         if scene.outputs.lateral_force:
             force = scene.force_scale_nN * (support - tip)
     complete = (raw.support_end >= scene.length_over_sigma * (1.0 - 1e-5)) & ~raw.slips.overflowed
+    exposure_s = None if raw.exposure is None else raw.exposure * (sigma / (scene.v_um_s * 1e3))
     return Simulation(
         scene=scene,
         x_nm=raw.xi * sigma,
@@ -187,4 +211,5 @@ def _simulate(scene: Scene, solver: AbstractTipSolver, layout: Layout) -> Simula
         time_s=time_s,
         lateral_force_nN=force,
         complete=complete,
+        exposure_s=exposure_s,
     )

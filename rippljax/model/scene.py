@@ -50,6 +50,21 @@ class Surface(eqx.Module):
     height_nm: jax.Array
 
 
+class Exposure(eqx.Module):
+    """The viscoplastic exposure e(x) (s) a line starts from: x_nm increasing (nm from the line's start), time_s.
+
+    e is the time-integral of exp(−(x − x0)²/(2σ²)) over the passes so far (DESIGN.md
+    section 8): seconds of tip contact, weighted by the distance from the tip. A
+    scan program that carries the exposure between passes gives each line the
+    earlier lines' exposure here (read off :attr:`rippljax.Simulation.exposure_s`,
+    weighted like the heights); None is fresh material (docs/sections/viscoplastic.md).
+    Interpolated to the solver's grid as the initial surface is; both arrays are leaves.
+    """
+
+    x_nm: jax.Array
+    time_s: jax.Array
+
+
 class Scene(eqx.Module):
     """One scan line in the paper's units.
 
@@ -66,6 +81,8 @@ class Scene(eqx.Module):
             constant rate. Present, it is a leaf like the others.
         initial_surface: the :class:`Surface` the line starts from, or None for
             a flat one.
+        initial_exposure: with τ, the :class:`Exposure` the line starts from (an
+            earlier pass's), or None for fresh material.
         pileup, outputs: static: the pile-up law's name and the per-step records kept.
 
     What is None costs nothing: a scene without τ or an initial surface
@@ -81,6 +98,7 @@ class Scene(eqx.Module):
     alpha: float
     indentation_tau_s: float | None = None
     initial_surface: Surface | None = None
+    initial_exposure: Exposure | None = None
     pileup: str = eqx.field(static=True, default="1d")
     outputs: Outputs = eqx.field(static=True, default=Outputs())
 
@@ -146,6 +164,7 @@ def make_scene(
     lateral_force: bool = False,
     indentation_tau_s=None,
     initial_surface=None,
+    initial_exposure=None,
 ) -> Scene:
     """Build a scene; defaults are the paper's figure 3(a).
 
@@ -153,13 +172,17 @@ def make_scene(
     "custom"; passing ``alpha`` alone selects "custom". ``indentation_tau_s``:
     τ (s) of the viscoplastic rate, None for the paper's model.
     ``initial_surface``: a :class:`Surface`, or a pair (x_nm, height_nm), the
-    line starts from; None for a flat surface.
+    line starts from; None for a flat surface. ``initial_exposure``: with τ, an
+    :class:`Exposure`, or a pair (x_nm, time_s), the line starts from; None for fresh material.
     """
     if alpha is not None and pileup == "1d":
         pileup = "custom"
     if initial_surface is not None and not isinstance(initial_surface, Surface):
         x_nm, height_nm = initial_surface
         initial_surface = Surface(jnp.asarray(x_nm), jnp.asarray(height_nm))
+    if initial_exposure is not None and not isinstance(initial_exposure, Exposure):
+        x_nm, time_s = initial_exposure
+        initial_exposure = Exposure(jnp.asarray(x_nm), jnp.asarray(time_s))
     return Scene(
         sigma_nm=sigma_nm,
         N_nm_s=N_nm_s,
@@ -170,6 +193,7 @@ def make_scene(
         alpha=_alpha_for(pileup, alpha),
         indentation_tau_s=indentation_tau_s,
         initial_surface=initial_surface,
+        initial_exposure=initial_exposure,
         pileup=pileup,
         outputs=Outputs(trajectory=trajectory, lateral_force=lateral_force),
     )
@@ -279,24 +303,38 @@ def _concrete(value):
 
 
 def _validate_effects(scene: Scene) -> None:
-    """The optional effects: τ positive; an initial surface finite, on increasing x, of matching shape."""
+    """The optional effects: τ positive; an initial surface or exposure finite, on increasing x, of matching
+    shape (an exposure non-negative, and only with τ)."""
     if scene.indentation_tau_s is not None:
         tau = _concrete(scene.indentation_tau_s)
         if tau is not None and not np.all(np.isfinite(tau) & (tau > 0)):
             value = float(tau[~(np.isfinite(tau) & (tau > 0))].flat[0]) if tau.ndim else float(tau)
             raise ValueError(f"indentation_tau_s: must be a positive number of seconds, got {value}")
+    if scene.initial_exposure is not None:
+        if scene.indentation_tau_s is None:
+            raise ValueError("initial_exposure: an exposure only matters with a viscoplastic rate; "
+                             "give indentation_tau_s too")
+        _validate_profile("initial_exposure", scene.initial_exposure.x_nm, scene.initial_exposure.time_s, "time_s")
+        e = _concrete(scene.initial_exposure.time_s)
+        if e is not None and np.any(e < 0):
+            raise ValueError("initial_exposure: time_s must not be negative")
     surface = scene.initial_surface
     if surface is None:
         return
-    x, h = _concrete(surface.x_nm), _concrete(surface.height_nm)
+    _validate_profile("initial_surface", surface.x_nm, surface.height_nm, "height_nm")
+
+
+def _validate_profile(what, x, y, y_name):
+    """A profile (x_nm, y) given by the user: the same length (>= 2), finite, x increasing strictly."""
+    x, h = _concrete(x), _concrete(y)
     if x is None or h is None:
         return
     if x.shape[-1:] != h.shape[-1:] or x.shape[-1] < 2:
-        raise ValueError(f"initial_surface: x_nm and height_nm need the same length (>= 2), got "
+        raise ValueError(f"{what}: x_nm and {y_name} need the same length (>= 2), got "
                          f"{x.shape} and {h.shape}")
-    for name, array in (("x_nm", x), ("height_nm", h)):
+    for name, array in (("x_nm", x), (y_name, h)):
         if not np.all(np.isfinite(array)):
-            raise ValueError(f"initial_surface: {name} must be finite (a NaN or inf at index "
+            raise ValueError(f"{what}: {name} must be finite (a NaN or inf at index "
                              f"{int(np.argmax(~np.isfinite(array.reshape(-1))))})")
     if np.any(np.diff(x, axis=-1) <= 0):
-        raise ValueError("initial_surface: x_nm must increase strictly")
+        raise ValueError(f"{what}: x_nm must increase strictly")

@@ -31,7 +31,8 @@ class Line(eqx.Module):
     tip's damping). record: whether each step's tip and support are kept.
     tau: vτ/σ of the viscoplastic rate, or None for the constant rate.
     initial: Ŵ′, Ŵ″ of the surface the line starts from on the solver's grid,
-    or None for a flat one.
+    or None for a flat one. initial_exposure: the exposure e, e′ (units of σ/v)
+    the line starts from with a viscoplastic rate, or None for fresh material.
     """
 
     Gamma: jax.Array
@@ -41,6 +42,7 @@ class Line(eqx.Module):
     record: bool = eqx.field(static=True)
     tau: jax.Array | None = None
     initial: Fields | None = None
+    initial_exposure: Fields | None = None
 
 
 class StepRecord(NamedTuple):
@@ -80,6 +82,10 @@ class AbstractTipSolver(eqx.Module):
     @abc.abstractmethod
     def slips(self, state) -> SlipLog:
         """The slips so far."""
+
+    def exposure(self, state) -> Fields | None:
+        """The viscoplastic exposure e, e′ over the grid after the last step (units of σ/v), None without τ."""
+        return None
 
     def validate(self, scene: Scene | None = None) -> None:
         """ValueError naming the first bad setting for ``scene`` (concrete values only); nothing by default."""

@@ -30,7 +30,9 @@ class LineResult(NamedTuple):
     xi: the grid; W_hat: Ŵ on it; slips: the slip log; records: each step's
     record (a :class:`~rippljax.solvers.base.StepRecord` or a solver's own
     record type, arrays of length ``n_steps``), None unless ``line.record``;
-    support_end: how far the support came (L unless the scan ran out of steps).
+    support_end: how far the support came (L unless the scan ran out of steps);
+    exposure: with a viscoplastic rate, the exposure e on the grid (units of
+    σ/v), else None.
     """
 
     xi: jax.Array
@@ -38,6 +40,7 @@ class LineResult(NamedTuple):
     slips: SlipLog
     records: StepRecord | None
     support_end: jax.Array
+    exposure: jax.Array | None = None
 
 
 def integrate(solver: AbstractTipSolver, line: Line, layout: Layout) -> LineResult:
@@ -65,4 +68,5 @@ def integrate(solver: AbstractTipSolver, line: Line, layout: Layout) -> LineResu
         slips=solver.slips(state),
         records=records,
         support_end=solver.support(line, layout, state),
+        exposure=None if (E := solver.exposure(state)) is None else E.dW,
     )

@@ -55,6 +55,9 @@ class QuasistaticTracker(AbstractTipSolver):
     def slips(self, state):
         return state.slips
 
+    def exposure(self, state):
+        return tracking.final_exposure(state)
+
     def step(self, line: Line, layout: Layout, state: tracking.TrackerState):
         sg = lax.stop_gradient
         f = tracking.open_window(line, layout, state)

@@ -106,6 +106,9 @@ class SmoothTracker(AbstractTipSolver):
     def slips(self, state):
         return state.slips
 
+    def exposure(self, state):
+        return tracking.final_exposure(state)
+
     def step(self, line: Line, layout: Layout, state: tracking.TrackerState):
         sg = lax.stop_gradient
         f = tracking.open_window(line, layout, state)
@@ -144,7 +147,9 @@ class SmoothTracker(AbstractTipSolver):
         test = _FoldTest(P, Q, origin, dx, idx, growth, ds_n, s0, s1, tip_hat)
         fold, x_fold, theta = test(S1, S2, refine=False)
         x_dep, spread = _mean_deposit_point(test, S1, S2, fold, x_fold, theta, tip, line.alpha, iters)
-        S1, S2 = tracking.kernel_at(f, line.alpha, x_dep, spread)
+        # a decaying rate front-loads the deposit over the ride (the exposure stays at x_dep)
+        x_pit = x_dep if rate is None else tracking.rate_weighted_point(line, f, tip, x_dep, theta * ds_n)
+        S1, S2 = tracking.kernel_at(f, line.alpha, x_pit, spread)
         fold, x_fold, theta = test(S1, S2, refine=True)
 
         # 4. the end of the step: on the branch, or the fold instant and the landing point
@@ -162,7 +167,7 @@ class SmoothTracker(AbstractTipSolver):
         # depended on the step near the onset, where jumps grow through MIN_SLIP)
         slip = fold & (landing - x_fold > MIN_SLIP)
         return tracking.close_step(line, state, f, S1, S2, advance, full, next_tip, slip, landing, tip,
-                                   rate=rate, centre=x_dep)
+                                   rate=rate, centre=x_dep, spread=spread)
 
 
 class _FoldTest(eqx.Module):

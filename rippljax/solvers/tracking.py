@@ -101,7 +101,8 @@ class Frame(NamedTuple):
 
 
 def init(line: Line, layout: Layout) -> TrackerState:
-    """The line's initial surface (flat unless ``line.initial``), nothing exposed yet, the tip at ξ = 0."""
+    """The line's initial surface (flat unless ``line.initial``), its exposure (none unless
+    ``line.initial_exposure``), the tip at ξ = 0."""
     dtype = line.length.dtype
     dx = field.grid_spacing(line.length, layout.n_nodes)
     x0 = field.grid_origin(dtype)
@@ -114,7 +115,11 @@ def init(line: Line, layout: Layout) -> TrackerState:
         window = field.read(fields, start, layout.n_window)
     exposure = exposure_window = None
     if line.tau is not None:
-        exposure, exposure_window = field.zeros(layout.n_nodes, dtype), field.zeros(layout.n_window, dtype)
+        if line.initial_exposure is None:  # fresh material
+            exposure, exposure_window = field.zeros(layout.n_nodes, dtype), field.zeros(layout.n_window, dtype)
+        else:  # an earlier pass's exposure (a scan program that carries it, DESIGN.md section 8)
+            exposure = line.initial_exposure
+            exposure_window = field.read(exposure, start, layout.n_window)
     return TrackerState(
         fields=fields,
         window=window,
@@ -195,45 +200,74 @@ def kernel_at(frame: Frame, alpha, centre, spread=None):
     return kernel_d1_d2((frame.xn - frame.guess) - (centre - frame.guess), alpha, spread)
 
 
-def rate_factor(line: Line, frame: Frame, tip, ds_n):
-    """The viscoplastic factor r̄ of this step's indentation rate (DESIGN.md section 8), or None without τ.
+def _decay(line: Line, frame: Frame, tip, ds):
+    """The exposure at the tip, e0, and z = ρ·ds/τ̂: how far the rate decays (in e-folds) over a ride of ``ds``.
 
-    The rate is scaled by r = exp(−e(x0)/τ), e the exposure at the tip. Over the
-    step e(x0) grows at the rate ρ = ∂e/∂s + e′·dξ/ds ≈ 1 + e′(tip)/φ′(tip) (the
-    Gaussian exposure kernel is 1 at its centre; the tip rides its branch at
-    dξ/ds = 1/φ′), so the step's mean factor is exp(−e0/τ)·(1 − e^{−z})/z with
-    z = ρΔs/τ: exact for a tip at rest (e = s) and for steady sliding (ρ = 0).
+    ρ = ∂e/∂s + e′·dξ/ds ≈ 1 + e′(tip)/φ′(tip) is the rate at which the tip's exposure
+    grows (the Gaussian exposure kernel is 1 at its centre; the tip rides its branch at
+    dξ/ds = 1/φ′; a deposit centred at the tip adds no slope to φ there).
     """
-    if frame.exposure_window is None:
-        return None
-    tau = line.tau
     E = frame.exposure_window
     e0, de0, _ = hermite(E.dW, E.d2W, 0.0, frame.dx, tip)
     slope = 1.0 + hermite(frame.P, frame.Q, 0.0, frame.dx, tip)[1]
     rho = jnp.maximum(1.0 + de0 / jnp.maximum(slope, 0.1), 0.0)
-    z = rho * ds_n / tau
+    return e0, rho * ds / line.tau
+
+
+def rate_factor(line: Line, frame: Frame, tip, ds_n):
+    """The viscoplastic factor r̄ of this step's indentation rate (DESIGN.md section 8), or None without τ.
+
+    The rate is scaled by r = exp(−e(x0)/τ̂), e the exposure at the tip (in units of
+    σ/v, τ̂ = vτ/σ). Over the step e(x0) grows at the rate ρ (:func:`_decay`), so the
+    step's mean factor is exp(−e0/τ̂)·(1 − e^{−z})/z with z = ρΔs/τ̂: exact for a tip
+    at rest (e = s) and for steady sliding (ρ = 0).
+    """
+    if frame.exposure_window is None:
+        return None
+    e0, z = _decay(line, frame, tip, ds_n)
     mean = jnp.where(z > 1e-4, -jnp.expm1(-z) / jnp.where(z > 1e-4, z, 1.0), 1.0 - 0.5 * z)
-    return jnp.exp(-e0 / tau) * mean
+    return jnp.exp(-e0 / line.tau) * mean
+
+
+def rate_weighted_point(line: Line, frame: Frame, tip, x_dep, ride):
+    """The deposit point of a ride of ``ride`` (support, σ) from ``tip`` whose uniform mean is ``x_dep``,
+    weighted by the decaying rate (None-free: call only with a viscoplastic rate).
+
+    Over the ride the rate falls as e^{−z t} (t: the fraction of the ride, z from
+    :func:`_decay`), so the deposit is front-loaded: for a ride linear in t its
+    weighted mean sits at the fraction m(z) = 1/z − 1/(e^z − 1) of the way
+    (1/2 for z → 0) instead of at half. Without it a tip landing on fresh material
+    at vτ/σ below the step put the whole new pit half a ride too far ahead: at
+    vτ/σ = 0.01, Δs σ/5, λ and A were 0.5 % and 0.6 % off (now 0.01 %).
+    """
+    _, z = _decay(line, frame, tip, ride)
+    live = z > 1e-3
+    zs = jnp.where(live, z, 1.0)
+    m = jnp.where(live, 1.0 / zs - 1.0 / jnp.expm1(zs), 0.5 - z / 12.0)
+    return tip + (x_dep - tip) * (2.0 * m)
 
 
 def close_step(line: Line, state: TrackerState, frame: Frame, S1, S2, advance, full, next_tip, slip, landing,
-               tip, *, rate=None, centre=None) -> tuple[TrackerState, StepRecord | None]:
+               tip, *, rate=None, centre=None, spread=None) -> tuple[TrackerState, StepRecord | None]:
     """Add the deposit ``advance``·(S1, S2) to the window, move the support, log a slip.
 
     full: whether the step was a full support step (else ``advance`` goes to the
     partial total); next_tip: where the next step looks for the tip (σ from this
     window's first node); slip, landing: whether the tip slipped, and where to;
     tip: the tip at the step's start, for the record; rate: the viscoplastic
-    factor of the deposit (None: 1), centre: where it was deposited, for the
-    exposure it adds.
+    factor of the deposit (None: 1), centre, spread: where it was deposited and
+    the variance it was spread over, for the exposure it adds (the ride's
+    exposure ∫g(ξ − ξ0(s))ds, a Gaussian of unit peak convolved with the ride).
     """
     grow = advance if rate is None else advance * rate
     window = Fields(frame.P_hat + grow * S1, frame.Q_hat + grow * S2)
     exposure_window = None
     if frame.exposure_window is not None:
         u = frame.xn - centre
-        g = jnp.exp(-0.5 * u * u)
-        exposure_window = Fields(frame.exposure_window.dW + advance * g, frame.exposure_window.d2W - advance * u * g)
+        w = 1.0 if spread is None else 1.0 / (1.0 + spread)
+        g = jnp.exp(-0.5 * w * u * u) if spread is None else jnp.sqrt(w) * jnp.exp(-0.5 * w * u * u)
+        exposure_window = Fields(frame.exposure_window.dW + advance * g,
+                                 frame.exposure_window.d2W - advance * w * u * g)
     new = TrackerState(
         fields=frame.fields,
         window=window,
@@ -251,3 +285,10 @@ def close_step(line: Line, state: TrackerState, frame: Frame, S1, S2, advance, f
 
 def final_fields(state: TrackerState) -> Fields:
     return field.write(state.fields, state.window_start, state.window)
+
+
+def final_exposure(state: TrackerState) -> Fields | None:
+    """The exposure e, e′ over the grid after the last step (units of σ/v), or None without τ."""
+    if state.exposure is None:
+        return None
+    return field.write(state.exposure, state.window_start, state.exposure_window)
