@@ -31,7 +31,7 @@ import numpy as np
 
 from .model.kernel import kernel
 from .model.scene import Scene
-from .batch import simulate_dimensionless
+from .batch import run_lines, simulate_dimensionless
 
 #: Parameters with a critical value, and their units.
 CRITICAL_UNITS = {"N": "nm/s", "v": "um/s", "k": "N/m"}
@@ -63,9 +63,13 @@ def trace_width(alpha, fraction: float = 0.01) -> float:
     return float(inside.max() - inside.min())
 
 
-def _run(scene, Gamma, L, solver, progress):
-    """Dimensionless observables of lines of length L (σ) at each Γ."""
-    return simulate_dimensionless(scene, Gamma, np.full(len(Gamma), L), solver=solver, progress=progress)
+def _run(scene, Gamma, L, solver, progress, tau_of_gamma=None):
+    """Dimensionless observables of lines of length L (σ) at each Γ (and vτ/σ = tau_of_gamma(Γ) when given)."""
+    Gamma = np.asarray(Gamma, np.float64)
+    if tau_of_gamma is None:
+        return simulate_dimensionless(scene, Gamma, np.full(len(Gamma), L), solver=solver, progress=progress)
+    return run_lines(scene, Gamma, np.full(len(Gamma), L), tau_over_transit=tau_of_gamma(Gamma), solver=solver,
+                     progress=progress, label="sweep")
 
 
 def critical_gamma(
@@ -77,12 +81,15 @@ def critical_gamma(
     batch: int = 8,
     bracket: tuple[float, float] = (0.2, 1.6),
     progress=False,
+    tau_of_gamma=None,
 ) -> tuple[float, float]:
     """Bracket (lo, hi) of the lower critical Γ: no ripples at lo, ripples at hi, hi/lo − 1 ≤ rtol.
 
     The scene sets α; the line is the scene's unless ``length_over_sigma`` is given;
     without a solver, the default :class:`~rippljax.SmoothTracker` runs the lines (the same
     lines every other entry point runs, so a sweep's transition and Γ_c agree).
+    With a viscoplastic τ the lines keep the scene's vτ/σ unless ``tau_of_gamma`` maps
+    each Γ to its own (a critical velocity moves both: Γ ∝ 1/v, vτ/σ ∝ v).
     """
     if not MIN_RTOL <= rtol < 0.5:
         raise ValueError(f"rtol: must lie in [{MIN_RTOL:g}, 0.5) (finer brackets are below float32's resolution of Γ), "
@@ -91,16 +98,19 @@ def critical_gamma(
         raise ValueError(f"batch: must be at least 1, got {batch}")
     L = float(scene.length_over_sigma) if length_over_sigma is None else float(length_over_sigma)
     lo, hi = bracket
-    ends = _run(scene, np.array([lo, hi]), L, solver, progress)["rippled"]
+    ends = _run(scene, np.array([lo, hi]), L, solver, progress, tau_of_gamma)["rippled"]
     if ends[0]:
         raise ValueError(f"Gamma: the line already has ripples at Γ = {lo}; no lower critical value above it")
     if not ends[1]:
+        if scene.indentation_tau_s is not None:
+            raise ValueError(f"indentation_tau_s: no ripples up to Γ = {hi} on a line of {L:.0f}σ at this τ "
+                             "(a short τ can suppress them: docs/sections/viscoplastic.md); or use a longer line")
         raise ValueError(
             f"length_um: no ripples up to Γ = {hi} on a line of {L:.0f}σ; use a longer line"
         )
     while hi / lo - 1.0 > rtol:
         Gamma = np.linspace(lo, hi, batch + 2)[1:-1]
-        rippled = _run(scene, Gamma, L, solver, progress)["rippled"]
+        rippled = _run(scene, Gamma, L, solver, progress, tau_of_gamma)["rippled"]
         first = int(np.argmax(rippled)) if rippled.any() else batch
         hi = Gamma[first] if first < batch else hi
         lo = Gamma[first - 1] if first > 0 else lo
@@ -128,14 +138,25 @@ class CriticalValue(NamedTuple):
 
 
 def critical_value(scene: Scene, param: str, *, solver=None, rtol: float = 1e-3, batch: int = 8) -> CriticalValue:
-    """Numeric critical N, v or k of ``scene`` (the others fixed; N0/N kept for N) and the criterion's."""
+    """Numeric critical N, v or k of ``scene`` (the others fixed; N0/N kept for N) and the criterion's.
+
+    With a viscoplastic τ the numeric value is the edge that Γ's bracket (0.2, 1.6) crosses
+    (for v: the upper v_c, above which ripples vanish; vτ/σ follows v); the criterion is
+    the paper's, which knows no τ. A short τ also closes the ripple window at low
+    velocity: docs/sections/viscoplastic.md.
+    """
     if param not in CRITICAL_UNITS:
         raise ValueError(f"param: expected one of {', '.join(CRITICAL_UNITS)}, got {param!r}")
     if param == "N" and float(scene.N_nm_s) <= 0:
         raise ValueError("N_nm_s: must be positive for a critical N (N0 follows N at the scene's N0/N)")
     if float(scene.Gamma) <= 0:
         raise ValueError("N0_J_s: must be positive to have a critical value (Γ = 0 never ripples)")
-    lo, hi = critical_gamma(scene, solver=solver, rtol=rtol, batch=batch)
+    tau_of_gamma = None
+    if param == "v" and scene.indentation_tau_s is not None:
+        # the velocity moves both groups: Γ ∝ 1/v and vτ/σ ∝ v, so vτ/σ = (vτ/σ)_scene · Γ_scene / Γ
+        tau0, Gamma0 = float(scene.tau_over_transit), float(scene.Gamma)
+        tau_of_gamma = lambda G: tau0 * Gamma0 / np.asarray(G, np.float64)  # noqa: E731
+    lo, hi = critical_gamma(scene, solver=solver, rtol=rtol, batch=batch, tau_of_gamma=tau_of_gamma)
     crit = criterion_gamma(float(scene.alpha))
     bracket = tuple(sorted((param_at_gamma(scene, param, lo), param_at_gamma(scene, param, hi))))
     return CriticalValue(

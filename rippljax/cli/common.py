@@ -108,6 +108,9 @@ def add_scene_flags(p):
     p.add_argument("--v", type=finite_float("--v"), default=10.0, help="scan velocity v (µm/s) [10]")
     p.add_argument("--sigma", type=finite_float("--sigma"), default=50.0, help="tip half-width σ (nm) [50]")
     p.add_argument("--length", type=finite_float("--length"), default=10.0, help="line length (µm) [10]")
+    p.add_argument("--tau", type=finite_float("--tau"), default=None, metavar="S",
+                   help="viscoplastic time constant τ (s) of the indentation rate (paper's figure 7: ≈ 5 s); "
+                        "omitted: the paper's constant rate [none]")
     law = p.add_mutually_exclusive_group()
     law.add_argument("--pileup", choices=["1d", "3d"], default="1d", help="pile-up law: 1d (α = 1/2) or 3d (eq. 4)")
     law.add_argument("--alpha", type=finite_float("--alpha"), default=None, help="pile-up factor α (dimensionless)")
@@ -246,6 +249,10 @@ def write_text(text: str):
 
 
 def scene_and_solver(args, *, record=False):
+    """The scene, solver, layout, grid and support steps (nm) of the scene flags; InputError naming a bad flag.
+
+    ``--tau`` is checked by the library (``validate_scene``: a positive finite number of seconds).
+    """
     values = {"--N": args.N, "--N0": args.N0, "--k": args.k, "--v": args.v, "--sigma": args.sigma,
               "--length": args.length}
     if args.alpha is not None:
@@ -278,6 +285,9 @@ def scene_and_solver(args, *, record=False):
         raise InputError("--damping: the dynamic tip needs a damping γ in N·s/m (e.g. --damping 1e-4)")
     if not dynamic and (args.damping is not None or args.mass is not None):
         raise InputError("--damping/--mass: only with --solver dynamic")
+    tau = getattr(args, "tau", None)
+    if dynamic and tau is not None:
+        raise InputError("--tau: the dynamic tip has no viscoplastic rate; use --solver smooth or quasistatic")
     if dynamic and not (math.isfinite(args.damping) and args.damping > 0):
         raise InputError(f"--damping: must be a positive number of N·s/m, got {args.damping}")
     if dynamic and args.mass is not None and not (math.isfinite(args.mass) and args.mass > 0):
@@ -311,7 +321,7 @@ def scene_and_solver(args, *, record=False):
     scene = rj.make_scene(
         sigma_nm=sigma, N_nm_s=args.N, N0_J_s=args.N0, k_N_m=args.k, v_um_s=args.v, length_um=args.length,
         pileup=args.pileup if args.alpha is None else "custom", alpha=args.alpha,
-        trajectory=record, lateral_force=record,
+        trajectory=record, lateral_force=record, indentation_tau_s=tau,
     )
     try:
         validate_scene(scene)
@@ -361,6 +371,13 @@ def json_text(value) -> str:
     import json
 
     return json.dumps(finite_json(value), allow_nan=False)
+
+
+def tau_inputs(scene) -> dict:
+    """The viscoplastic entries of a record's inputs: τ (s) and vτ/σ, only when the scene has τ."""
+    if scene.indentation_tau_s is None:
+        return {}
+    return {"indentation_tau_s": float(scene.indentation_tau_s), "tau_over_transit": float(scene.tau_over_transit)}
 
 
 def observables_record(obs, inputs) -> dict:

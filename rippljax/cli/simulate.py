@@ -14,7 +14,7 @@ from ..plotting import plot_line
 from ..model.limits import MAX_REPEAT
 from ..simulation import ended_short_message
 from .common import (InputError, add_scene_flags, check_distinct_outputs, check_output_path, int_flag, json_text,
-                     observables_record, scene_and_solver, write_outputs)
+                     observables_record, scene_and_solver, tau_inputs, write_outputs)
 
 
 def add_parser(sub):
@@ -87,6 +87,7 @@ def _simulate_command(args):
         warm.append(time.perf_counter() - t0)
 
     inputs = {"N_nm_s": args.N, "N0_J_s": args.N0, "k_N_m": args.k, "v_um_s": args.v, "sigma_nm": args.sigma}
+    inputs |= tau_inputs(scene)
     result = observables_record(obs, inputs | _run_settings(args, scene, grid_nm, step_nm))
     rippled = result["rippled"]
     if args.repeat:

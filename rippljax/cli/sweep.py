@@ -139,6 +139,9 @@ def _sweep(args):
         obs = result.observables
         for i in range(len(x)):
             inputs = {name: float(result.params[name][i]) for name in ("N_nm_s", "N0_J_s", "k_N_m", "v_um_s", "sigma_nm")}
+            if scene.indentation_tau_s is not None:
+                tau = float(result.params["indentation_tau_s"][i])
+                inputs |= {"indentation_tau_s": tau, "tau_over_transit": tau * inputs["v_um_s"] * 1e3 / inputs["sigma_nm"]}
             inputs |= {"length_um": args.length, "pileup": scene.pileup, "alpha": float(scene.alpha),
                        "solver": args.solver, "swept": field}
             point = type(obs)(*(None if f is None else np.asarray(f)[i] for f in obs))

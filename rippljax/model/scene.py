@@ -233,6 +233,11 @@ MAX_GAMMA = 1e12
 HEIGHT_SCALE_NM = (1e-9, 1e9)
 #: The pile-up factor α: 1/2 (1D) conserves volume, eq. (4) gives 0.198 (3D).
 ALPHA_RANGE = (0.0, 1.0)
+#: The viscoplastic τ (s), and vτ/σ (τ over the transit time σ/v): far outside any
+#: experiment (figure 7: 5 s; vτ/σ 1e-2 to 1e4 in docs/sections/viscoplastic.md) and
+#: inside float32 (vτ/σ = 1e-300 read as 0 would divide by zero).
+TAU_RANGE_S = (1e-9, 1e9)
+TAU_OVER_TRANSIT_RANGE = (1e-6, 1e12)
 
 
 def validate_scene(scene: Scene) -> None:
@@ -310,6 +315,20 @@ def _validate_effects(scene: Scene) -> None:
         if tau is not None and not np.all(np.isfinite(tau) & (tau > 0)):
             value = float(tau[~(np.isfinite(tau) & (tau > 0))].flat[0]) if tau.ndim else float(tau)
             raise ValueError(f"indentation_tau_s: must be a positive number of seconds, got {value}")
+        if tau is not None:
+            lo, hi = TAU_RANGE_S
+            if np.any((tau < lo) | (tau > hi)):
+                value = float(tau[(tau < lo) | (tau > hi)].flat[0]) if tau.ndim else float(tau)
+                raise ValueError(f"indentation_tau_s: {value:g} s is outside the accepted range [{lo:g}, {hi:g}] s")
+            v, sigma = _concrete(scene.v_um_s), _concrete(scene.sigma_nm)
+            if v is not None and sigma is not None:
+                ratio = np.asarray(groups.tau_over_transit(tau, v, sigma))
+                lo, hi = TAU_OVER_TRANSIT_RANGE
+                bad = (ratio < lo) | (ratio > hi)
+                if np.any(bad):
+                    value = float(ratio[bad].flat[0]) if ratio.ndim else float(ratio)
+                    raise ValueError(f"indentation_tau_s: vτ/σ = {value:.3g} is outside [{lo:g}, {hi:g}]; check "
+                                     "the units of τ (s), v (µm/s) and σ (nm)")
     if scene.initial_exposure is not None:
         if scene.indentation_tau_s is None:
             raise ValueError("initial_exposure: an exposure only matters with a viscoplastic rate; "
