@@ -7,6 +7,8 @@
 
 Predictions come from the simulator's master curves (``rippljax.master_curves``);
 ``simulate_series`` runs a whole series through the simulator itself (one vmap).
+With a viscoplastic τ (``fit(series, tau=5.0)`` or ``tau="free"``) the fit goes
+through the simulator (``fit_viscoplastic``): τ adds the group vτ/σ.
 ``fit_profile_data`` fits the simulator itself to phase-free statistics of
 measured lines (``rippljax fit-profile``; ``rippljax.afm`` computes the
 statistics). Optimisers, uncertainty, identifiability and the convergence test
@@ -19,6 +21,7 @@ from .models import LoadSeries, OneLoad, model_for
 from .optimisers import METHODS, adam, lbfgs, levenberg_marquardt, levenberg_marquardt_host, optimistix_lm
 from .profile import ProfileData, ProfileFit, fit_profile_data
 from .simulator import simulate_series, simulator_check
+from .viscoplastic import fit_viscoplastic
 
 __all__ = [
     "COLUMNS",
@@ -34,6 +37,7 @@ __all__ = [
     "adam",
     "fit",
     "fit_profile_data",
+    "fit_viscoplastic",
     "lbfgs",
     "levenberg_marquardt",
     "levenberg_marquardt_host",

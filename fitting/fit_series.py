@@ -55,6 +55,7 @@ class FitResult:
     raw_values: dict  # every parameter at the optimum, including an arbitrary split of a degenerate pair
     logp: np.ndarray = None
     onset: dict = dataclasses.field(default_factory=dict)  # Γ_c, whether the model respects each row's regime
+    extra: dict = dataclasses.field(default_factory=dict)  # further JSON keys (the viscoplastic fit's, see below)
 
     @property
     def converged(self) -> bool:
@@ -93,6 +94,8 @@ class FitResult:
         out["singular_values"] = [float(s) for s in self.singular_values]
         out["optimizer"] = dict(self.optimiser)
         out["onset"] = dict(self.onset)
+        for key, value in self.extra.items():  # only the fit with τ has them (fitting/viscoplastic.py)
+            out[key] = value
         out["rows"] = [{k: (num(v[i]) if not isinstance(v[i], (bool, np.bool_)) else bool(v[i]))
                         for k, v in self.rows.items()} for i in range(len(self.rows["F_N_nN"]))]
         return out
@@ -132,15 +135,28 @@ def _initial_logp(problem, series: Series, curves, fixed, n_starts):
     return jnp.asarray(logp)
 
 
-def fit(series: Series, *, pileup="1d", fix=None, offset=False, method="lm", n_starts=12,
-        progress=False, curves=None) -> FitResult:
+def fit(series: Series, *, pileup="1d", fix=None, offset=False, method="lm", n_starts=None,
+        progress=False, curves=None, tau=None) -> FitResult:
     """Fit a series (see the module docstring and docs/sections/fitting.md).
 
     fix: {name: value} in the parameters' units (short names k, N0, sigma, ... accepted).
     method: "lm" (Levenberg-Marquardt, default), "optimistix", "adam" or "lbfgs".
+    n_starts: starting points (default 12; with τ, the τ starts: default 3).
+    tau: None for the paper's constant rate (the master curves); a viscoplastic τ in
+    seconds, held fixed, or "free" to fit it: then the series goes through the
+    simulator (:func:`fitting.viscoplastic.fit_viscoplastic`; only ``method="lm"``).
     Runs in float64 (``jax.enable_x64`` inside, the global setting is left alone),
     so the exact N0/k symmetry shows as a singular value at rounding level.
     """
+    if tau is not None:
+        from .viscoplastic import fit_viscoplastic
+
+        if method != "lm":
+            raise ValueError(f"--method: a fit with --tau runs its own Levenberg-Marquardt through the simulator; "
+                             f"got --method {method}")
+        return fit_viscoplastic(series, tau=tau, pileup=pileup, fix=fix, offset=offset,
+                                n_starts=3 if n_starts is None else n_starts, progress=progress)
+    n_starts = 12 if n_starts is None else n_starts
     with jax.enable_x64(True):
         return _fit(series, pileup, fix, offset, method, n_starts, progress, curves)
 

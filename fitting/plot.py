@@ -29,14 +29,31 @@ def plot_fit(result, series, path, curves=None):
     F_ref = float(np.median(series.F_N_nN))
     F = x if by_load else np.full_like(x, F_ref)
     v = np.full_like(x, v_ref) if by_load else x
-    N, N0, k, sigma = model.row_parameters(p, jnp.asarray(F), jnp.asarray(v))
-    pred = curves.predict(N_nm_s=N, N0_J_s=N0, k_N_m=k, v_um_s=jnp.asarray(v), sigma_nm=sigma)
-    rippled = np.asarray(pred.rippled)
-    panels = [("wavelength_nm", "wavelength_err_nm", series.rippled, np.asarray(pred.wavelength_nm), "wavelength λ (nm)"),
-              ("amplitude_nm", "amplitude_err_nm", series.has_amplitude, np.asarray(pred.amplitude_nm), "amplitude A (nm)")]
+    tau = p.get("indentation_tau_s")
+    if tau is None:
+        N, N0, k, sigma = model.row_parameters(p, jnp.asarray(F), jnp.asarray(v))
+        pred = curves.predict(N_nm_s=N, N0_J_s=N0, k_N_m=k, v_um_s=jnp.asarray(v), sigma_nm=sigma)
+        rippled = np.asarray(pred.rippled)
+        lam, amp, force = (np.asarray(pred.wavelength_nm), np.asarray(pred.amplitude_nm),
+                           np.asarray(pred.lateral_force_max_nN))
+        source = "master curves"
+    else:  # a viscoplastic τ: the model curve through the simulator (40 lines, one batch)
+        from .simulator import line_length_over_sigma, simulate_series
+
+        x = np.geomspace(max(x[0], 1e-3 * hi), x[-1], 40) if not by_load else np.linspace(x[0], x[-1], 40)
+        F = x if by_load else np.full_like(x, F_ref)
+        v = np.full_like(x, v_ref) if by_load else x
+        N, N0, k, sigma = (np.asarray(a) for a in model.row_parameters(p, jnp.asarray(F), jnp.asarray(v)))
+        lam_model = result.rows["wavelength_model_nm"] / p["sigma_nm"]
+        L = line_length_over_sigma(np.where(result.rows["rippled_model"], lam_model, np.nan))
+        sim = simulate_series(N, N0, k, sigma, v, pileup=result.pileup, length_over_sigma=L, tau_s=tau)
+        rippled, lam, amp, force = sim.rippled, sim.wavelength_nm, sim.amplitude_nm, sim.lateral_force_max_nN
+        source = f"simulator, τ = {tau:.3g} s"
+    panels = [("wavelength_nm", "wavelength_err_nm", series.rippled, lam, "wavelength λ (nm)"),
+              ("amplitude_nm", "amplitude_err_nm", series.has_amplitude, amp, "amplitude A (nm)")]
     if series.has_lateral_force:
         panels.append(("lateral_force_max_nN", "lateral_force_max_err_nN", series.has_force,
-                       np.asarray(pred.lateral_force_max_nN), "max lateral force F_L,max (nN)"))
+                       force, "max lateral force F_L,max (nN)"))
     fig, axes = plt.subplots(1, len(panels), figsize=(4.2 * len(panels), 3.6), constrained_layout=True)
     for ax, (col, err, has, model_y, label) in zip(np.atleast_1d(axes), panels):
         ax.errorbar(x_data[has], getattr(series, col)[has], yerr=getattr(series, err)[has], fmt="o", ms=4,
@@ -44,7 +61,9 @@ def plot_fit(result, series, path, curves=None):
         none = ~series.rippled
         if none.any():
             ax.plot(x_data[none], np.zeros(none.sum()), "x", color="tab:red", label="no ripples seen")
-        ax.plot(x[rippled], model_y[rippled], "-", color="tab:blue", label="fit (master curves)")
+        ax.plot(x[rippled], model_y[rippled], "-", color="tab:blue", label=f"fit ({source})")
+        if tau is not None and not by_load:
+            ax.set_xscale("log")
         ax.set_xlabel("normal load F_N (nN)" if by_load else "scan velocity v (µm/s)")
         ax.set_ylabel(label)
         ax.set_ylim(bottom=0)

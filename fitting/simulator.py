@@ -39,8 +39,11 @@ def line_length_over_sigma(wavelength_over_sigma, minimum=400.0, maximum=6400.0)
 
 
 def simulate_series(N_nm_s, N0_J_s, k_N_m, sigma_nm, v_um_s, *, pileup="1d", length_over_sigma=400.0,
-                    solver=None, progress=False) -> SeriesSimulation:
-    """Simulate one line per row (arrays of equal length; σ must be one value) through the batch driver."""
+                    solver=None, progress=False, tau_s=None) -> SeriesSimulation:
+    """Simulate one line per row (arrays of equal length; σ must be one value) through the batch driver.
+
+    tau_s: a viscoplastic τ (s) for every row (each row's vτ/σ then follows its v), or None.
+    """
     sigma = float(np.asarray(sigma_nm).reshape(-1)[0])
     n = np.size(v_um_s)
 
@@ -49,9 +52,11 @@ def simulate_series(N_nm_s, N0_J_s, k_N_m, sigma_nm, v_um_s, *, pileup="1d", len
 
     N, N0, k, v = col(N_nm_s), col(N0_J_s), col(k_N_m), col(v_um_s)
     Gamma = groups.gamma(N0, k, sigma, v)
-    scene = rj.make_scene(sigma_nm=sigma, pileup=pileup, lateral_force=True)
-    out = run_lines(scene, Gamma, np.full(n, float(length_over_sigma)), solver=solver, progress=progress,
-                    label="series")
+    scene = rj.make_scene(sigma_nm=sigma, pileup=pileup, lateral_force=True,
+                          indentation_tau_s=None if tau_s is None else float(tau_s))
+    tau_hat = None if tau_s is None else groups.tau_over_transit(float(tau_s), v, sigma)
+    out = run_lines(scene, Gamma, np.full(n, float(length_over_sigma)), tau_over_transit=tau_hat, solver=solver,
+                    progress=progress, label="series")
     rippled = out["rippled"].astype(bool)
     return SeriesSimulation(
         wavelength_nm=np.where(rippled, out["wavelength_over_sigma"] * sigma, np.nan),
@@ -77,7 +82,9 @@ def simulator_check(result, series, *, length_over_sigma=None) -> dict:
     lam_model = result.rows["wavelength_model_nm"] / p["sigma_nm"]
     if length_over_sigma is None:
         length_over_sigma = line_length_over_sigma(np.where(result.rows["rippled_model"], lam_model, np.nan))
-    sim = simulate_series(N, N0, k, sigma, series.v_um_s, pileup=result.pileup, length_over_sigma=length_over_sigma)
+    tau = p.get("indentation_tau_s")  # a fit with a viscoplastic τ (fitting/viscoplastic.py)
+    sim = simulate_series(N, N0, k, sigma, series.v_um_s, pileup=result.pileup, length_over_sigma=length_over_sigma,
+                          tau_s=tau)
     out = {"length_over_sigma": sim.length_over_sigma, "rows": []}
     chi2, n = 0.0, 0
     worst = {"wavelength": 0.0, "amplitude": 0.0, "lateral_force_max": 0.0}

@@ -44,7 +44,12 @@ def add_parser(subparsers):
                    help="load series: fit an offset load F_0 (N = n_F (F_N - F_0), N0 = u_F (F_N - F_0))")
     p.add_argument("--method", choices=["lm", "optimistix", "adam", "lbfgs"], default="lm",
                    help="optimiser: Levenberg-Marquardt (own, default), optimistix LM, optax Adam or L-BFGS")
-    p.add_argument("--starts", type=int, default=12, help="number of starting points [12]")
+    p.add_argument("--starts", type=int, default=None,
+                   help="number of starting points [12; with --tau free: 3 starts of τ]")
+    p.add_argument("--tau", type=_tau_argument, default=None, metavar="S|free",
+                   help="viscoplastic rate: hold τ at S seconds, or 'free' to fit it; the series then goes "
+                        "through the simulator instead of the master curves (minutes; "
+                        "docs/sections/viscoplastic.md) [none: the paper's constant rate]")
     p.add_argument("--simulate-check", action="store_true",
                    help="also simulate every row at the fitted parameters (one vmapped simulation) and report it")
     p.add_argument("--json", action="store_true", help="print the result as one JSON object")
@@ -54,6 +59,23 @@ def add_parser(subparsers):
     p.add_argument("--allow-unconverged", action="store_true",
                    help="print (and plot) a fit whose optimiser did not converge, flagged, with exit code 0; "
                         "without it such a fit exits 3 with one line saying so")
+
+
+def _tau_argument(text):
+    """--tau: 'free' or a positive number of seconds (the range is checked by the fit)."""
+    import argparse
+    import math
+
+    if text.strip().lower() == "free":
+        return "free"
+    try:
+        value = float(text)
+    except ValueError:
+        shown = text if len(text) <= 40 else text[:40] + "..."
+        raise argparse.ArgumentTypeError(f"--tau: expected a number of seconds or 'free', got {shown!r}") from None
+    if not math.isfinite(value) or value <= 0:
+        raise argparse.ArgumentTypeError(f"--tau: must be a positive number of seconds or 'free', got {text!r}")
+    return value
 
 
 def _fmt(value, err):
@@ -127,8 +149,11 @@ def _not_converged_line(result):
 
 def run(args) -> int:
     _check_plot_path(args.plot, args.force)
-    if not 1 <= args.starts <= MAX_STARTS:
+    if args.starts is not None and not 1 <= args.starts <= MAX_STARTS:
         raise InputError(f"--starts: must be 1 to {MAX_STARTS}, got {args.starts}")
+    if args.tau is not None and args.method != "lm":
+        raise InputError(f"--method: a fit with --tau runs its own Levenberg-Marquardt through the simulator; "
+                         f"drop --method {args.method}")
     try:
         series = read_series(args.file)
     except MeasurementError as error:
@@ -136,7 +161,7 @@ def run(args) -> int:
     caught = []
     with _quiet_libraries(caught):
         result = fit(series, pileup=args.pileup, fix=list(args.fix), offset=args.offset_load, method=args.method,
-                     n_starts=args.starts, progress=not args.quiet)
+                     n_starts=args.starts, progress=not args.quiet, tau=args.tau)
         if not result.converged and not args.allow_unconverged:
             sys.stderr.write(f"rippljax: error: {_not_converged_line(result)}\n")
             return NOT_CONVERGED
@@ -167,7 +192,13 @@ def run(args) -> int:
     if not result.onset["respected"]:
         print(f"  onset not respected: the model puts the rows of lines {result.onset['mismatched_lines']} "
               f"on the other side of Gamma_c = {result.onset['Gamma_c']:.4g} than the data")
-    bad = [n for n, ok in result.identifiable.items() if not ok]
+    if "tau_lower_bound_s" in out:
+        print(f"  through the simulator: vτ/σ = {out['tau_over_transit_range'][0]:.3g} … "
+              f"{out['tau_over_transit_range'][1]:.3g} over the rows")
+        if not result.identifiable.get("indentation_tau_s", True) and out["tau_lower_bound_s"] is not None:
+            print(f"  tau: the data do not tell it from infinity; tau > {out['tau_lower_bound_s']:.4g} s "
+                  "(2-sigma lower bound); slower rows would pin it")
+    bad = [n for n, ok in result.identifiable.items() if not ok and n not in ("indentation_tau_s", "v_c_um_s")]
     if bad:
         print(f"  not identifiable from these data: {', '.join(bad)} "
               "(only N0/k is: fix one, e.g. --fix k_N_m=2, or add lateral_force_max_nN)")
