@@ -19,7 +19,7 @@ from .model import groups
 from .model.limits import check_layout, check_line
 from .model.scene import Scene, validate_scene
 from .solvers.base import AbstractTipSolver, Line
-from .solvers.field import Fields, grid_origin, grid_spacing
+from .solvers.field import Fields, grid_origin, grid_spacing, potential
 from .solvers.integrate import integrate
 from .solvers.layout import MIN_FOLD_SPACING, Layout
 from .solvers.slips import SlipLog
@@ -153,6 +153,11 @@ def initial_fields(scene: Scene, length, n_nodes: int) -> Fields:
     The heights are interpolated linearly to the grid's nodes (held at their end
     values beyond the given x), the two derivatives taken by central differences.
     """
+    return initial_surface_on_grid(scene, length, n_nodes)[1]
+
+
+def initial_surface_on_grid(scene: Scene, length, n_nodes: int) -> tuple[jax.Array, Fields]:
+    """Ŵ of the scene's initial surface at the grid's nodes, and its :func:`initial_fields`."""
     dtype = length.dtype
     dx = grid_spacing(length, n_nodes)
     xi = grid_origin(dtype) + jnp.arange(n_nodes) * dx
@@ -160,7 +165,24 @@ def initial_fields(scene: Scene, length, n_nodes: int) -> Fields:
     h = jnp.interp(xi * scene.sigma_nm, jnp.asarray(surface.x_nm, dtype), jnp.asarray(surface.height_nm, dtype))
     W = h / scene.height_scale_nm
     dW = jnp.gradient(W, dx)
-    return Fields(dW, jnp.gradient(dW, dx))
+    return W, Fields(dW, jnp.gradient(dW, dx))
+
+
+def heights_from_fields(scene: Scene, fields: Fields, length, n_nodes: int) -> jax.Array:
+    """h (nm) at the grid's nodes of a surface the solver holds as ``fields``.
+
+    Without an initial surface, Ŵ is the Hermite integral of the fields from the
+    untouched left end (Ŵ = 0 there). With one, h is the initial surface as
+    interpolated (exactly, not the integral of its finite-difference slopes,
+    which would drop its height at the left end) plus the integral of what the
+    scan changed.
+    """
+    dx = grid_spacing(length, n_nodes)
+    if scene.initial_surface is None:
+        return scene.height_scale_nm * potential(fields, dx)
+    W0, start = initial_surface_on_grid(scene, length, n_nodes)
+    change = Fields(fields.dW - start.dW, fields.d2W - start.d2W)
+    return scene.height_scale_nm * (W0 + potential(change, dx))
 
 
 @functools.partial(jax.jit, static_argnames=("layout",))
@@ -180,7 +202,8 @@ def _simulate(scene: Scene, solver: AbstractTipSolver, layout: Layout) -> Simula
     return Simulation(
         scene=scene,
         x_nm=raw.xi * sigma,
-        height_nm=scene.height_scale_nm * raw.W_hat,
+        height_nm=scene.height_scale_nm * raw.W_hat if scene.initial_surface is None else heights_from_fields(
+            scene, raw.fields, jnp.asarray(scene.length_over_sigma, raw.xi.dtype), layout.n_nodes),
         slips=raw.slips,
         tip_nm=tip_nm,
         support_nm=support_nm,

@@ -54,6 +54,17 @@ def write(fields: Fields, start, window: Fields) -> Fields:
                   lax.dynamic_update_slice(fields.d2W, window.d2W, (start,)))
 
 
+def mirror(fields: Fields) -> Fields:
+    """The fields of the surface mirrored about the line's centre: node i ↔ node G−1−i.
+
+    The grid is symmetric about L/2 (margins of GRID_MARGIN on both sides), so a
+    surface W(ξ) mirrored to W(L − ξ) has Ŵ′ → −Ŵ′ and Ŵ″ → Ŵ″, both reversed. A
+    scan in the −x direction is a scan of the mirrored fields, mirrored back.
+    Exact (a sign and a reversal), and its own inverse.
+    """
+    return Fields(-fields.dW[::-1], fields.d2W[::-1])
+
+
 def potential(fields: Fields, dx):
     """Ŵ at the nodes from Ŵ′ and Ŵ″ by the Hermite rule (exact for cubics), Ŵ = 0 at the untouched left end."""
     dW, d2W = fields.dW, fields.d2W

@@ -19,7 +19,7 @@ import jax.numpy as jnp
 from jax import lax
 
 from .base import AbstractTipSolver, Line, StepRecord
-from .field import grid_origin, grid_spacing, potential
+from .field import Fields, grid_origin, grid_spacing, potential
 from .layout import CHUNK, Layout
 from .slips import SlipLog
 
@@ -30,7 +30,9 @@ class LineResult(NamedTuple):
     xi: the grid; W_hat: Ŵ on it; slips: the slip log; records: each step's
     record (a :class:`~rippljax.solvers.base.StepRecord` or a solver's own
     record type, arrays of length ``n_steps``), None unless ``line.record``;
-    support_end: how far the support came (L unless the scan ran out of steps).
+    support_end: how far the support came (L unless the scan ran out of steps);
+    fields: the solver's Ŵ′, Ŵ″ after the last step (what a further pass over the
+    line starts from, exactly; Ŵ is rebuilt from them with W = 0 at the left end).
     """
 
     xi: jax.Array
@@ -38,6 +40,7 @@ class LineResult(NamedTuple):
     slips: SlipLog
     records: StepRecord | None
     support_end: jax.Array
+    fields: Fields | None = None
 
 
 def integrate(solver: AbstractTipSolver, line: Line, layout: Layout) -> LineResult:
@@ -59,10 +62,12 @@ def integrate(solver: AbstractTipSolver, line: Line, layout: Layout) -> LineResu
     dtype = line.length.dtype
     dx = grid_spacing(line.length, layout.n_nodes)
     xi = grid_origin(dtype) + jnp.arange(layout.n_nodes) * dx
+    final = solver.fields(state)
     return LineResult(
         xi=xi,
-        W_hat=potential(solver.fields(state), dx),
+        W_hat=potential(final, dx),
         slips=solver.slips(state),
         records=records,
         support_end=solver.support(line, layout, state),
+        fields=final,
     )

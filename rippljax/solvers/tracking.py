@@ -34,7 +34,7 @@ from .base import Line, StepRecord
 from .field import Fields
 from .hermite import hermite
 from .layout import Layout
-from .roots import split_bits
+from .roots import newton_bracketed, split_bits
 
 #: Window around the tip: behind it the deposit reach, ahead of it the deposit
 #: reach plus room for the fold and the landing search (past it the surface is
@@ -119,13 +119,46 @@ def init(line: Line, layout: Layout) -> TrackerState:
         fields=fields,
         window=window,
         window_start=start,
-        tip=-x0 - start * dx,
+        tip=-x0 - start * dx if line.initial is None else starting_equilibrium(line, window, dx, -x0 - start * dx),
         full_steps=jnp.zeros((), jnp.int32),
         partial=jnp.zeros((), dtype),
         slips=slips.empty(layout.n_slip_slots, dtype),
         exposure=exposure,
         exposure_window=exposure_window,
     )
+
+
+#: Newton iterations (bisection where Newton strays) of the starting equilibrium on an initial surface.
+START_ITERATIONS = 12
+
+
+def starting_equilibrium(line: Line, window: Fields, dx, tip0):
+    """Where a tip set down at ξ = 0, the support there, comes to rest on an existing surface (σ from the window's start).
+
+    The tip slides down the slope of U = ΓŴ + ½(ξ − s)² from where it was set
+    down (``tip0``) into the nearest well downhill: backwards to the first upward
+    crossing of φ = s behind it if φ(tip0) > s, else forwards to the first ahead
+    of it. The crossing is bracketed by the window's nodes and solved on the
+    Hermite interpolant (Newton, bisection where it strays). The first step's own
+    bracket, [guess − 2Δx, fold], assumes the guess is that equilibrium: on a slope
+    the well can be several Δx away (a surface with ripples puts it up to ~2σ
+    off). On a flat surface φ(tip0) = s exactly and the tip stays at ``tip0``.
+    No gradient: the steps attach the implicit derivative of the tip's root.
+    """
+    sg = lax.stop_gradient
+    P, Q = sg(line.Gamma * window.dW), sg(line.Gamma * window.d2W)
+    n = P.shape[0]
+    xn = jnp.arange(n) * dx
+    origin = jnp.zeros((), P.dtype)
+    g = xn + P - tip0  # φ − s at the nodes
+    behind = hermite(P, Q, origin, dx, tip0)[0] > 0  # φ(tip0) > s: the slope falls backwards
+    below = (xn < tip0) & (g <= 0)
+    i_lo = n - 1 - jnp.argmax(below[::-1])  # the last node behind with φ <= s
+    above = (xn > tip0) & (g >= 0)
+    i_hi = jnp.argmax(above)  # the first node ahead with φ >= s
+    lo = jnp.where(behind, xn[i_lo], jnp.maximum(xn[jnp.maximum(i_hi - 1, 0)], tip0))
+    hi = jnp.where(behind, jnp.minimum(xn[jnp.minimum(i_lo + 1, n - 1)], tip0), xn[i_hi])
+    return newton_bracketed(P, Q, origin, dx, tip0, lo, hi, tip0, START_ITERATIONS)
 
 
 def full_step(line: Line, layout: Layout):
