@@ -10,12 +10,21 @@ from .master import MasterCurves, master_curves
 from .sweeps import SweepResult, sweep
 from .regimes import CriticalValue, RegimeBounds, classify, critical_gamma, critical_value, criterion_gamma, regime_bounds
 from .sensitivity import Elasticities, elasticities
+from .image_observables import ImageObservables, observe_image
+from .scans import Passes, RasterImage, Strokes, passes, raster
 
 __all__ = [
     "AbstractTipSolver",
     "DynamicTip",
     "CriticalValue",
     "Elasticities",
+    "ImageObservables",
+    "Passes",
+    "RasterImage",
+    "Strokes",
+    "observe_image",
+    "passes",
+    "raster",
     "RegimeBounds",
     "SweepResult",
     "classify",

@@ -114,3 +114,57 @@ def plot_master_curves(tables, path) -> None:
     top.set_title("master curves (simulator; points: table, lines: spline; dotted: Γ_c)", fontsize=9)
     fig.savefig(path, dpi=120)
     plt.close(fig)
+
+
+def plot_raster(image, path, *, which: str = "final", force_map=None, title: str = "") -> None:
+    """A figure in the manner of the paper's figure 2(a): the image, one line's profile and, given
+    ``force_map`` (nN, one row per line), the lateral force map and that line's force.
+
+    image: a :class:`rippljax.RasterImage`; which: the image shown (``final`` or ``as_scanned``).
+    """
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    heights = np.asarray(image.height_nm if which == "final" else image.as_scanned_nm, float)
+    x_um = np.asarray(image.x_nm, float) / 1e3
+    y_um = np.asarray(image.y_nm, float) / 1e3
+    n_lines = heights.shape[0]
+    row = n_lines // 2
+    panels = 4 if force_map is not None else 2
+    fig, axes = plt.subplots(panels, 1, figsize=(7.5, 2.6 * panels + 0.6), constrained_layout=True,
+                             gridspec_kw={"height_ratios": [2, 1] * (panels // 2)})
+    spacing = float(image.spacing_nm)
+    extent = (x_um[0], x_um[-1], y_um[-1] + spacing / 2e3, y_um[0] - spacing / 2e3)
+    shown = axes[0].imshow(heights, aspect="auto", cmap="afmhot", extent=extent, interpolation="nearest")
+    fig.colorbar(shown, ax=axes[0], label="height (nm)")
+    axes[0].axhline(y_um[row], color="c", lw=0.8)
+    axes[0].set_ylabel("slow axis y (µm)")
+    scene = image.scene
+    head = (f"{n_lines} lines, Δy = {spacing:g} nm, {image.pattern}{' + retrace' if image.retrace else ''}"
+            f"{f', {image.passes} passes' if image.passes > 1 else ''}{f', {image.frames} frames' if image.frames > 1 else ''}; "
+            f"σ = {float(scene.sigma_nm):g} nm, N = {float(scene.N_nm_s):g} nm/s, N0 = {float(scene.N0_J_s):.3g} J/s, "
+            f"k = {float(scene.k_N_m):g} N/m, v = {float(scene.v_um_s):g} µm/s")
+    axes[0].set_title((title + "\n" if title else "") + head + f"\n{which.replace('_', ' ')} surface along each line",
+                      fontsize=8)
+    axes[1].plot(x_um, heights[row], color="k", lw=0.8)
+    length = float(scene.length_um)
+    x0 = x_um[0]
+    axes[1].axvspan(x0 + 0.2 * (x_um[-1] - x0), x0 + 0.8 * (x_um[-1] - x0), color="0.92", zorder=0, label="steady part")
+    axes[1].set_ylabel("height (nm)")
+    axes[1].set_xlabel("fast axis x (µm)")
+    axes[1].legend(loc="upper right", fontsize=7)
+    axes[1].set_title(f"line {row} (y = {y_um[row]:.2f} µm), L = {length:g} µm", fontsize=8)
+    if force_map is not None:
+        force_map = np.asarray(force_map, float)
+        shown = axes[2].imshow(force_map, aspect="auto", cmap="viridis", extent=extent, interpolation="nearest")
+        fig.colorbar(shown, ax=axes[2], label="lateral force (nN)")
+        axes[2].axhline(y_um[row], color="w", lw=0.8)
+        axes[2].set_ylabel("slow axis y (µm)")
+        axes[2].set_title("lateral force of each line's first stroke, F_L = k(vt − x0) against the motion", fontsize=8)
+        axes[3].plot(x_um, force_map[row], color="C3", lw=0.8)
+        axes[3].set_ylabel("F_L (nN)")
+        axes[3].set_xlabel("fast axis x (µm)")
+    fig.savefig(path, dpi=120)
+    plt.close(fig)

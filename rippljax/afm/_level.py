@@ -15,18 +15,10 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..model.steady import steady_columns  # noqa: F401 - one definition, re-exported here
+
 #: DESIGN.md section 5: the steady part drops this fraction at each end
 STEADY_TRIM = 0.2
-
-
-def steady_columns(n_pixels: int, trim: float = STEADY_TRIM) -> slice:
-    """Columns whose position lies in [trim·W, (1 − trim)·W], W = (n_pixels − 1) pixels."""
-    if not 0.0 <= trim < 0.5:
-        raise ValueError(f"--trim: the fraction dropped at each end must be in [0, 0.5), got {trim}")
-    extent = n_pixels - 1
-    first = int(np.ceil(trim * extent - 1e-9))
-    last = int(np.floor((1.0 - trim) * extent + 1e-9))
-    return slice(first, last + 1)
 
 
 def plane_level(height: np.ndarray) -> np.ndarray:

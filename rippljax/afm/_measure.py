@@ -20,6 +20,13 @@ Per line (levelled, steady part = the central 60 % of the scanned extent):
   and at least two ridges and two troughs. An image is rippled when at least
   half its lines are.
 
+Per image also the image observables of :mod:`rippljax.image_observables` (λ along the
+fast axis from the 2-D spectrum's peak, the tapered RMS amplitude, the ripple
+orientation, the adjacent-line correlation and the spectral peak's widths,
+per image and per line), the definitions ``rippljax.raster`` reports for a
+simulated image, computed here on the levelled image (JSON key
+``image_observables``; every other key and number as before).
+
 Per image: mean, standard deviation and standard error (std/√n) over the
 rippled lines (all lines when the image is not rippled, where A falls back to
 half the peak-to-valley of the lightly smoothed steady part). With a single
@@ -33,6 +40,7 @@ import dataclasses
 
 import numpy as np
 
+from ..image_observables import ImageObservables, observe_image
 from ._amplitude import LOCATE_SMOOTH_PX, Extrema, fitted_extrema, gaussian_smooth
 from ._errors import AfmFileError
 from ._level import STEADY_TRIM, level, steady_columns
@@ -88,6 +96,7 @@ class ImageMeasurement:
     levelled_nm: np.ndarray
     trim: float = STEADY_TRIM
     method: str = METHOD
+    image_observables: ImageObservables | None = None
 
     def summary(self) -> dict:
         """The JSON-ready fields (units in the keys)."""
@@ -110,7 +119,7 @@ class ImageMeasurement:
             "steady_nm": list(self.steady_nm),
             "trim_fraction": self.trim,
             "method": self.method,
-        }
+        } | ({} if self.image_observables is None else {"image_observables": self.image_observables.summary()})
 
 
 def _sem(values):
@@ -190,4 +199,5 @@ def measure_image(topo: Topography, *, axis: str = "x", degree: int | None = 1, 
         pixel_nm=topo.pixel_nm, line_length_nm=(topo.n_pixels - 1) * topo.pixel_nm,
         steady_nm=(steady.start * topo.pixel_nm, (steady.stop - 1) * topo.pixel_nm),
         lines=lines, levelled_nm=levelled, trim=trim,
+        image_observables=observe_image(levelled, topo.pixel_nm, topo.line_spacing_nm, trim=trim),
     )

@@ -1,4 +1,4 @@
-"""Command line: ``rippljax simulate|sweep|critical|regimes|fit|measure|fit-profile`` (also ``python -m rippljax``).
+"""Command line: ``rippljax simulate|sweep|critical|regimes|fit|measure|fit-profile|raster`` (also ``python -m rippljax``).
 
 This module only parses and dispatches: each command lives in its own module
 (``add_parser(subparsers)`` and ``run(args) -> int``), physics and input
@@ -20,7 +20,7 @@ import warnings
 
 import numpy as np
 
-from . import fit, measure, simulate, sweep
+from . import fit, measure, raster, simulate, sweep
 from .common import InputError, Parser, flag_message, use_every_cpu_core
 
 #: command name -> the module that implements it
@@ -32,6 +32,7 @@ COMMANDS = {
     "fit": fit,
     "measure": measure,
     "fit-profile": measure,
+    "raster": raster,
 }
 
 

@@ -1,0 +1,619 @@
+"""Scan programs: repeated passes over one line, and raster images of parallel lines (DESIGN.md section 8).
+
+A *stroke* is one run of the 1-D solver along a line, forwards (+x, a trace)
+or backwards (−x); a scan program is a sequence of strokes, each starting
+from the surface the strokes before it left:
+
+- :func:`passes`: P passes over one line, trace only (the tip returns lifted
+  to the line's start) or trace and retrace (the retrace ploughs back).
+- :func:`raster`: ``n_lines`` parallel lines Δy apart, each scanned by the
+  pattern ``raster`` (every line a trace, with ``retrace`` also a retrace) or
+  ``zigzag`` (directions alternate line by line), each line ``passes`` times
+  before the tip steps to the next, and the whole image ``frames`` times.
+
+Physics choices
+---------------
+Transverse profile. The deposit of line m is separable,
+``∂h/∂t = N·S(x − x0)·exp(−(y − y_m)²/(2σ²))``, a Gaussian across of the tip's
+half-width σ, normalised to 1 on the line's own axis (the line itself sees
+the 1-D model). The tip on line m feels ``U_int = (N0/N)·h(x, y_m)`` with
+``h(x, y_m) = h₀(x) + Σ_j w(m − j)·H_j(x)``, ``w(d) = exp(−(dΔy)²/(2σ²))`` and
+H_j the 1-D deposit of line j (all its strokes). Lines further than
+:data:`TRANSVERSE_REACH` σ (w < 1.5e-8) are dropped: an image is a
+``lax.scan`` over strokes of the 1-D solver whose carry holds the deposits of
+the last K = ⌊6σ/Δy⌋ lines (a ring buffer), not a 2-D grid. Lines more than
+6σ apart are each the 1-D model exactly (bit for bit).
+
+Fields carried. Each stroke starts from the solver's exact Ŵ′, Ŵ″ (what the
+stroke before on the same line left, or h₀ plus the weighted deposits of
+the earlier lines), never from a height profile re-differentiated.
+
+Mirror. The grid is symmetric about the line's centre (node i ↔ node G−1−i),
+so a backward stroke is a forward stroke of the mirrored fields
+(:func:`rippljax.solvers.field.mirror`: Ŵ′ → −Ŵ′ reversed, Ŵ″ → Ŵ″ reversed),
+mirrored back: the tip's motion is the same solver's. A backward stroke over
+a flat surface is the mirrored trace exactly.
+
+Start of a stroke. The tip is set down at the stroke's start, with the
+support there, and slides into the well downhill of it
+(:func:`rippljax.solvers.tracking.starting_equilibrium`). For a retrace this
+is the lifted-and-set-down tip at the line's end, not a tip that stayed in
+the pit the trace ended in (that pit is ≤ 2σ behind, and the retrace's
+first steps catch it); either way only the stroke's start, outside the
+steady part, differs.
+
+Start offsets. ``offsets_nm`` moves each line's start along x (jitter, so
+that a deterministic raster need not align trivially); offsets are rounded
+to the solver's grid (σ/5 by default), and the image spans every line.
+
+Image. The image (``height_nm``) is the final surface along each line's
+axis, one row per scan line: what a topography scan after the patterning
+shows, as in the paper's figure 2 (patterned in contact mode, imaged in
+intermittent contact). ``as_scanned_nm`` is the surface along each line just
+after its last stroke (the image an AFM records while it ploughs, before the
+later lines pile up on it); ``deposit_nm`` each line's own 1-D profile H_m.
+Pixels are at the solver's grid spacing along x from the line's start, the
+heights sampled from Ŵ and Ŵ′ by the C¹ Hermite rule.
+
+Viscoplastic rate. With ``indentation_tau_s`` each stroke starts unexposed
+(``exposure="reset"``). ``exposure="carried"`` (the exposure field carried
+between strokes and spread across lines like the deposit) is the keyword for
+the viscoplastic rate's developer to fill; it raises NotImplementedError.
+
+Gradients flow to every scene parameter, the spacing Δy and h₀ (the strokes
+are checkpointed one by one: backprop stores the carry once per stroke and
+recomputes the stroke). Under ``jax.grad`` with respect to Δy pass
+``neighbours`` (the ring's size is static), with respect to σ or L a
+``layout`` (as for :func:`rippljax.simulate`).
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+import sys
+from typing import NamedTuple
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+from jax import lax
+
+from . import image_observables as imobs
+from .line_observables import Observables, observables
+from .model.limits import MAX_BATCH_NODES, MAX_BATCH_WORK, line_work
+from .model.scene import Scene, validate_scene
+from .simulation import Simulation, concrete_length_over_sigma, ended_short_message, initial_surface_on_grid, layout_for
+from .solvers.base import AbstractTipSolver, Line
+from .solvers.field import Fields, grid_origin, grid_spacing, mirror, potential
+from .solvers.hermite import hermite
+from .solvers.integrate import integrate
+from .solvers.layout import Layout
+from .solvers.slips import SlipLog
+from .solvers.smooth import SmoothTracker
+
+PATTERNS = ("raster", "zigzag")
+EXPOSURES = ("reset", "carried")
+#: Lines further apart than this (σ) do not feel each other's deposits: exp(−6²/2) = 1.5e-8.
+TRANSVERSE_REACH = 6.0
+#: Strokes of one image at most (each a line of the 1-D solver).
+MAX_STROKES = 100_000
+
+
+class Plan(NamedTuple):
+    """The static shape of a scan program (hashable: it selects the compiled program).
+
+    line, backward, first, last, node_offset: per stroke of one frame, the scan
+    line, its direction, whether it is the line's first or last stroke, and the
+    line's start offset in grid nodes; n_lines, frames; neighbours: K, the
+    earlier lines a line feels; n_pixels: columns of the image; progress: report
+    each stroke on stderr.
+    """
+
+    line: tuple
+    backward: tuple
+    first: tuple
+    last: tuple
+    node_offset: tuple
+    n_lines: int
+    frames: int
+    neighbours: int
+    n_pixels: int
+    progress: bool = False
+
+    @property
+    def n_strokes(self) -> int:
+        return len(self.line)
+
+    @property
+    def any_backward(self) -> bool:
+        return any(self.backward)
+
+    @property
+    def one_stroke_per_line(self) -> bool:
+        return all(self.first) and all(self.last)
+
+    @property
+    def max_offset(self) -> int:
+        return max(self.node_offset)
+
+
+class Strokes(NamedTuple):
+    """Every stroke of a scan program, in the order scanned (arrays of leading size n_strokes).
+
+    line, frame, backward: which scan line, which frame, the direction (NumPy);
+    observables: the simulator's λ, A, slips, ... of each stroke
+    (:func:`rippljax.observables`: λ the mean slip spacing in the steady part,
+    A half the peak-to-valley of the surface along the line after the stroke);
+    landing_nm: where each slip landed (nm along the image's x; the log's
+    unused slots past ``observables.n_slips`` are NaN); profile_nm: the surface
+    along the line after the stroke, on the line's own grid (``x_line_nm``);
+    complete: whether the stroke reached the line's end with every slip logged;
+    lateral_force_nN, support_nm: per step, when the scene records the lateral
+    force (F_L = kσ(s − ξ) in the stroke's own direction: positive against the
+    motion; the support's position along the image's x), else None.
+    """
+
+    line: np.ndarray
+    frame: np.ndarray
+    backward: np.ndarray
+    observables: Observables
+    landing_nm: jax.Array
+    profile_nm: jax.Array
+    complete: jax.Array
+    lateral_force_nN: jax.Array | None = None
+    support_nm: jax.Array | None = None
+
+
+class RasterImage(NamedTuple):
+    """A simulated image.
+
+    height_nm: (n_lines, n_pixels) the final surface along each line's axis
+    (the image; see the module notes); as_scanned_nm: the surface along each
+    line just after its last stroke; deposit_nm: each line's own deposit H_m;
+    x_nm: pixel positions along the fast axis (nm from the start of the
+    earliest-starting line); y_nm: the lines' positions (m·Δy); pixel_nm,
+    spacing_nm: the pixel and line spacings; x_line_nm: the solver's grid of a
+    line (margins included), for ``strokes.profile_nm``; offsets_nm: each
+    line's start as used (rounded to the grid); strokes: every stroke;
+    complete: every stroke complete; scene, pattern, retrace, passes, frames.
+    """
+
+    height_nm: jax.Array
+    as_scanned_nm: jax.Array
+    deposit_nm: jax.Array
+    x_nm: jax.Array
+    y_nm: jax.Array
+    pixel_nm: jax.Array
+    spacing_nm: jax.Array
+    x_line_nm: jax.Array
+    offsets_nm: np.ndarray
+    strokes: Strokes
+    complete: jax.Array
+    scene: Scene
+    pattern: str
+    retrace: bool
+    passes: int
+    frames: int
+
+    def observables(self, image: str = "final", *, trim: float = imobs.STEADY_TRIM) -> imobs.ImageObservables:
+        """:func:`rippljax.observe_image` of the image (``final``, ``as_scanned`` or ``deposit``)."""
+        heights = {"final": self.height_nm, "as_scanned": self.as_scanned_nm, "deposit": self.deposit_nm}
+        if image not in heights:
+            raise ValueError(f"image: expected one of {tuple(heights)}, got {image!r}")
+        return imobs.observe_image(heights[image], self.pixel_nm, self.spacing_nm, trim=trim)
+
+
+class Passes(NamedTuple):
+    """Repeated passes over one line: every stroke's profile and observables, in order.
+
+    pass_index: the pass of each stroke (0-based); backward: its direction;
+    x_nm: the line's grid (as :attr:`rippljax.Simulation.x_nm`); profile_nm:
+    the surface after each stroke; observables: each stroke's (λ, A, slips,
+    ...); landing_nm: its slips (nm from the line's start); complete.
+    """
+
+    pass_index: np.ndarray
+    backward: np.ndarray
+    x_nm: jax.Array
+    profile_nm: jax.Array
+    observables: Observables
+    landing_nm: jax.Array
+    complete: jax.Array
+    scene: Scene
+    retrace: bool
+
+    @property
+    def wavelength_nm(self):
+        return self.observables.wavelength_nm
+
+    @property
+    def amplitude_nm(self):
+        return self.observables.amplitude_nm
+
+    @property
+    def n_slips(self):
+        return self.observables.n_slips
+
+
+# --------------------------------------------------------------------------------------------- planning
+
+
+def _directions(pattern: str, line: int, retrace: bool, passes: int) -> list[bool]:
+    """The strokes of one line, True for backward: the line's own direction, then (retrace) the other, × passes."""
+    own = pattern == "zigzag" and line % 2 == 1
+    one = [own, not own] if retrace else [own]
+    return one * passes
+
+
+def _node_offsets(offsets_nm, n_lines: int, dx_nm: float):
+    """Each line's start offset in grid nodes (from the smallest), and the offsets as used (nm)."""
+    if offsets_nm is None:
+        return (0,) * n_lines, np.zeros(n_lines)
+    try:
+        offsets = np.asarray(offsets_nm, dtype=np.float64)
+    except (TypeError, ValueError, jax.errors.TracerArrayConversionError, jax.errors.ConcretizationTypeError):
+        raise ValueError("offsets_nm: expected concrete numbers (nm), one per line; start offsets are rounded to "
+                         "grid nodes and cannot be traced") from None
+    if offsets.shape != (n_lines,):
+        raise ValueError(f"offsets_nm: expected one offset per line ({n_lines}), got shape {offsets.shape}")
+    if not np.all(np.isfinite(offsets)):
+        raise ValueError(f"offsets_nm: must be finite (a NaN or inf at line {int(np.argmax(~np.isfinite(offsets)))})")
+    nodes = np.round((offsets - offsets.min()) / dx_nm).astype(np.int64)
+    return tuple(int(n) for n in nodes), offsets.min() + nodes * dx_nm
+
+
+def _concrete_float(value, name):
+    try:
+        return float(value)
+    except (TypeError, jax.errors.ConcretizationTypeError, jax.errors.TracerArrayConversionError):
+        return None
+
+
+def plan_scan(scene: Scene, layout: Layout, n_lines, spacing_nm, *, pattern="raster", retrace=False, passes=1,
+              frames=1, offsets_nm=None, neighbours=None, progress=False, length_over_sigma=None):
+    """The static :class:`Plan` of a scan program and the offsets as used (nm); ValueError naming a bad argument."""
+    if isinstance(n_lines, bool) or not isinstance(n_lines, (int, np.integer)) or n_lines < 1:
+        raise ValueError(f"n_lines: expected a whole number of lines >= 1, got {n_lines!r}")
+    for name, value in (("passes", passes), ("frames", frames)):
+        if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 1:
+            raise ValueError(f"{name}: expected a whole number >= 1, got {value!r}")
+    if pattern not in PATTERNS:
+        raise ValueError(f"pattern: expected one of {PATTERNS}, got {pattern!r}")
+    n_lines, passes, frames = int(n_lines), int(passes), int(frames)
+    strokes_per_line = passes * (2 if retrace else 1)
+    if n_lines * strokes_per_line * frames > MAX_STROKES:
+        raise ValueError(f"n_lines: {n_lines} lines x {strokes_per_line} strokes x {frames} frames is more than "
+                         f"the {MAX_STROKES} strokes an image may have")
+    spacing = _concrete_float(spacing_nm, "spacing_nm")
+    if spacing is not None and not (math.isfinite(spacing) and spacing > 0):
+        raise ValueError(f"spacing_nm: the line spacing must be a positive number of nm, got {spacing:g}")
+    sigma = _concrete_float(scene.sigma_nm, "sigma_nm")
+    if neighbours is None:
+        if spacing is None or sigma is None:
+            raise ValueError("spacing_nm: the number of neighbouring lines a line feels is static; when tracing the "
+                             "spacing or σ, pass neighbours=floor(6σ/Δy) of the primal values")
+        neighbours = int(math.floor(TRANSVERSE_REACH * sigma / spacing + 1e-9))
+    if isinstance(neighbours, bool) or not isinstance(neighbours, (int, np.integer)) or neighbours < 0:
+        raise ValueError(f"neighbours: expected a whole number >= 0, got {neighbours!r}")
+    neighbours = min(int(neighbours), n_lines - 1)
+    L = length_over_sigma if length_over_sigma is not None else _concrete_float(scene.length_over_sigma, "length_um")
+    if L is None or sigma is None:
+        if offsets_nm is not None:
+            raise ValueError("offsets_nm: start offsets are rounded to grid nodes, which needs concrete σ and length")
+        L = (layout.n_nodes - 1) * 1.0  # pixels from the layout alone: see below
+        dx = None
+    else:
+        dx = float(grid_spacing(L, layout.n_nodes))
+    nodes, used = _node_offsets(offsets_nm, n_lines, dx * sigma) if dx is not None else ((0,) * n_lines, np.zeros(n_lines))
+    if dx is None:
+        raise ValueError("length_um: an image needs concrete σ and length (its pixel count is static)")
+    n_pixels = int(math.floor((L + max(nodes) * dx) / dx + 1e-6)) + 1
+    g_img = layout.n_nodes + max(nodes)
+    if n_lines * strokes_per_line * frames * g_img * 6 > 40 * MAX_BATCH_NODES:
+        raise ValueError(f"n_lines: {n_lines} lines x {strokes_per_line * frames} strokes of {g_img} nodes are more "
+                         "than an image may hold in memory; use fewer lines or passes, or a shorter line")
+    work = line_work(layout) * n_lines * strokes_per_line * frames
+    if work > 4 * MAX_BATCH_WORK:
+        raise ValueError(f"n_lines: the image needs {work:.3g} node-steps (limit {4 * MAX_BATCH_WORK:.3g}); use fewer "
+                         "lines or passes, a shorter line or coarser steps")
+    line, backward, first, last, offset = [], [], [], [], []
+    for m in range(n_lines):
+        dirs = _directions(pattern, m, retrace, passes)
+        for s, b in enumerate(dirs):
+            line.append(m)
+            backward.append(bool(b))
+            first.append(s == 0)
+            last.append(s == len(dirs) - 1)
+            offset.append(nodes[m])
+    plan = Plan(tuple(line), tuple(backward), tuple(first), tuple(last), tuple(offset), n_lines, frames, neighbours,
+                n_pixels, bool(progress))
+    return plan, used
+
+
+# --------------------------------------------------------------------------------------------- the program
+
+
+def _report(index, total):
+    done = int(index) + 1
+    if done == total or done % max(1, total // 50) == 0:  # about 50 updates
+        sys.stderr.write(f"\rraster: stroke {done}/{total}")
+        if done == total:
+            sys.stderr.write("\n")
+        sys.stderr.flush()
+
+
+def _weights(spacing_nm, sigma_nm, count: int, dtype):
+    """w(d) = exp(−(dΔy)²/(2σ²)) for d = 1..count."""
+    d = jnp.arange(1, count + 1, dtype=dtype) * (spacing_nm / sigma_nm)
+    return jnp.exp(-0.5 * d * d)
+
+
+def _scale(fields: Fields, w) -> Fields:
+    return Fields(w * fields.dW, w * fields.d2W)
+
+
+def _add(a: Fields, b: Fields) -> Fields:
+    return Fields(a.dW + b.dW, a.d2W + b.d2W)
+
+
+def _sub(a: Fields, b: Fields) -> Fields:
+    return Fields(a.dW - b.dW, a.d2W - b.d2W)
+
+
+def _select(flag, a: Fields, b: Fields) -> Fields:
+    return Fields(jnp.where(flag, a.dW, b.dW), jnp.where(flag, a.d2W, b.d2W))
+
+
+def _slice(fields: Fields, start, size: int) -> Fields:
+    return Fields(lax.dynamic_slice_in_dim(fields.dW, start, size), lax.dynamic_slice_in_dim(fields.d2W, start, size))
+
+
+def _embed(local: Fields, start, size: int) -> Fields:
+    zero = jnp.zeros(size, local.dW.dtype)
+    return Fields(lax.dynamic_update_slice_in_dim(zero, local.dW, start, 0),
+                  lax.dynamic_update_slice_in_dim(zero, local.d2W, start, 0))
+
+
+def _program(scene: Scene, solver: AbstractTipSolver, spacing_nm, layout: Layout, plan: Plan):
+    """The scan program (traced): per-stroke outputs and the deposits of every line, on the image's grid."""
+    dtype = jnp.result_type(float)
+    G = layout.n_nodes
+    Gi = G + plan.max_offset
+    K = plan.neighbours
+    length = jnp.asarray(scene.length_over_sigma, dtype)
+    dx = grid_spacing(length, G)
+    Gamma, alpha = jnp.asarray(scene.Gamma, dtype), jnp.asarray(scene.alpha, dtype)
+    tau = None if scene.indentation_tau_s is None else jnp.asarray(scene.tau_over_transit, dtype)
+    record = scene.outputs.per_step
+    w = _weights(jnp.asarray(spacing_nm, dtype), jnp.asarray(scene.sigma_nm, dtype), K, dtype)
+    flat = scene.initial_surface is None
+    if flat:
+        W0 = None
+        F0 = Fields(jnp.zeros(Gi, dtype), jnp.zeros(Gi, dtype))
+    else:  # h₀ on the image's grid (G + max offset nodes at the line's spacing)
+        W0, F0 = initial_surface_on_grid(scene, length + plan.max_offset * dx, Gi)
+    xs = (jnp.arange(plan.n_strokes), jnp.asarray(plan.line, jnp.int32), jnp.asarray(plan.backward),
+          jnp.asarray(plan.first), jnp.asarray(plan.last), jnp.asarray(plan.node_offset, jnp.int32))
+    total = plan.n_strokes * plan.frames
+
+    def stroke(prior, frame, carry, x):
+        ring, base_acc, current = carry
+        index, m, backward, first, last, k = x
+        if plan.progress:
+            jax.debug.callback(_report, frame * plan.n_strokes + index, total)
+        acc = Fields(jnp.zeros(Gi, dtype), jnp.zeros(Gi, dtype)) if prior is None else Fields(
+            lax.dynamic_index_in_dim(prior.dW, m, keepdims=False), lax.dynamic_index_in_dim(prior.d2W, m, keepdims=False))
+        if K:
+            acc = _add(acc, Fields(jnp.tensordot(w, ring.dW, 1), jnp.tensordot(w, ring.d2W, 1)))
+        if plan.one_stroke_per_line:
+            base_acc = acc
+        else:
+            base_acc = _select(first, acc, base_acc)
+        base = _add(_slice(F0, k, G), _slice(base_acc, k, G))
+        start = base if plan.one_stroke_per_line else _select(first, base, current)
+        run = _select(backward, mirror(start), start) if plan.any_backward else start
+        line = Line(Gamma=Gamma, alpha=alpha, length=length, scene=scene, record=record, tau=tau, initial=run)
+        raw = integrate(solver, line, layout)
+        out = _select(backward, mirror(raw.fields), raw.fields) if plan.any_backward else raw.fields
+        deposit = _sub(out, base)  # the line's own deposit so far (all its strokes), on its grid
+        change = _add(base_acc, _embed(deposit, k, Gi))  # what every stroke so far changed along y_m
+        W_as = potential(change, dx) if flat else W0 + potential(change, dx)
+        dW_as = change.dW + F0.dW
+        if K:
+            pushed = Fields(jnp.concatenate([_embed(deposit, k, Gi).dW[None], ring.dW[:-1]]),
+                            jnp.concatenate([_embed(deposit, k, Gi).d2W[None], ring.d2W[:-1]]))
+            ring = pushed if plan.one_stroke_per_line else _select(last, pushed, ring)
+        complete = (raw.support_end >= length * (1.0 - 1e-5)) & ~raw.slips.overflowed
+        ys = {"deposit": deposit, "W": W_as, "dW": dW_as, "landing": raw.slips.landing, "count": raw.slips.count,
+              "complete": complete}
+        if record:
+            ys["tip"], ys["support"] = raw.records.tip, raw.records.support
+        return (ring, base_acc, out), ys
+
+    def frame_scan(prior, frame):
+        zero_g = Fields(jnp.zeros(Gi, dtype), jnp.zeros(Gi, dtype))
+        ring = Fields(jnp.zeros((K, Gi), dtype), jnp.zeros((K, Gi), dtype))
+        carry = (ring, zero_g, Fields(jnp.zeros(G, dtype), jnp.zeros(G, dtype)))
+        body = jax.checkpoint(functools.partial(stroke, prior, frame))
+        _, ys = lax.scan(body, carry, xs)
+        return ys
+
+    last_stroke = np.flatnonzero(np.asarray(plan.last))  # the last stroke of each line, in line order
+    offsets = jnp.asarray(plan.node_offset, jnp.int32)[last_stroke]
+
+    def line_deposits(ys):
+        d = ys["deposit"]
+        return jax.vmap(lambda a, b, k: _embed(Fields(a, b), k, Gi))(d.dW[last_stroke], d.d2W[last_stroke], offsets)
+
+    if plan.frames == 1:
+        ys = frame_scan(None, 0)
+        T = line_deposits(ys)
+        ys = jax.tree_util.tree_map(lambda a: a[None], ys)
+    else:
+        n = plan.n_lines
+        j = jnp.arange(n)
+        d = (j[:, None] - j[None, :]).astype(dtype) * (spacing_nm / scene.sigma_nm)
+        band = jnp.where(jnp.abs(j[:, None] - j[None, :]) <= K, jnp.exp(-0.5 * d * d), 0.0)
+
+        @jax.checkpoint
+        def frame(T, f):
+            prior = Fields(band @ T.dW, band @ T.d2W)
+            ys = frame_scan(prior, f)
+            return _add(T, line_deposits(ys)), ys
+
+        T0 = Fields(jnp.zeros((n, Gi), dtype), jnp.zeros((n, Gi), dtype))
+        T, ys = lax.scan(frame, T0, jnp.arange(plan.frames))
+    return ys, T, W0, F0, dx, w
+
+
+def _pixels(W, dW, dx, n_pixels: int):
+    """Heights at x = i·dx (i < n_pixels) from Ŵ and Ŵ′ on a grid starting at the grid origin (Hermite)."""
+    x = jnp.arange(n_pixels) * dx
+    origin = grid_origin(W.dtype)
+    return jax.vmap(lambda xi: hermite(W, dW, origin, dx, xi)[0])(x)
+
+
+@functools.partial(jax.jit, static_argnames=("layout", "plan"))
+def _image(scene: Scene, solver: AbstractTipSolver, spacing_nm, layout: Layout, plan: Plan):
+    ys, T, W0, F0, dx, w = _program(scene, solver, spacing_nm, layout, plan)
+    dtype = dx.dtype
+    sigma, scale = scene.sigma_nm, scene.height_scale_nm
+    n, K, G = plan.n_lines, plan.neighbours, layout.n_nodes
+    length = jnp.asarray(scene.length_over_sigma, dtype)
+    # the final surface along each line's axis: h₀ + Σ_j w(m − j) H_j over the lines within reach
+    j = jnp.arange(n)
+    d = (j[:, None] - j[None, :]).astype(dtype) * (spacing_nm / scene.sigma_nm)
+    band = jnp.where(jnp.abs(j[:, None] - j[None, :]) <= K, jnp.exp(-0.5 * d * d), 0.0)
+    final = Fields(band @ T.dW, band @ T.d2W)
+    W_final = jax.vmap(lambda f: potential(f, dx))(final)
+    W_dep = jax.vmap(lambda f: potential(f, dx))(T)
+    if W0 is not None:
+        W_final = W_final + W0[None]
+    dW_final = final.dW + F0.dW[None]
+    pixels = jax.vmap(lambda a, b: _pixels(a, b, dx, plan.n_pixels))
+    height = scale * pixels(W_final, dW_final)
+    deposit = scale * pixels(W_dep, T.dW)
+    last = np.flatnonzero(np.asarray(plan.last))
+    W_as, dW_as = ys["W"][-1][last], ys["dW"][-1][last]  # each line's last stroke in the last frame
+    as_scanned = scale * pixels(W_as, dW_as)
+
+    # per stroke (all frames, in order): the surface along the line's own grid and the simulator's observables
+    flat_ys = jax.tree_util.tree_map(lambda a: a.reshape((-1,) + a.shape[2:]), ys)
+    k_all = jnp.tile(jnp.asarray(plan.node_offset, jnp.int32), plan.frames)
+    back_all = jnp.tile(jnp.asarray(plan.backward), plan.frames)
+    profile = scale * jax.vmap(lambda W, k: lax.dynamic_slice_in_dim(W, k, G))(flat_ys["W"], k_all)
+    xi = grid_origin(dtype) + jnp.arange(G) * dx
+    record = scene.outputs.per_step
+
+    def stroke_observables(h, landing, count, tip, support, back):
+        force = support_nm = None
+        if record:
+            force = scene.force_scale_nN * (support - tip) if scene.outputs.lateral_force else None
+            support_nm = support * sigma
+        sim = Simulation(scene=scene, x_nm=xi * sigma, height_nm=h, slips=SlipLog(landing, count),
+                         support_nm=support_nm, lateral_force_nN=force)
+        return observables(sim)
+
+    tips = flat_ys.get("tip", jnp.zeros(flat_ys["count"].shape))
+    supports = flat_ys.get("support", jnp.zeros(flat_ys["count"].shape))
+    obs = jax.vmap(stroke_observables)(profile, flat_ys["landing"], flat_ys["count"], tips, supports, back_all)
+    # slips in the image's frame: a backward stroke's own ξ runs from the line's end
+    logged = jnp.arange(flat_ys["landing"].shape[1])[None] < flat_ys["count"][:, None]
+    own = flat_ys["landing"]
+    lab = jnp.where(back_all[:, None], length - own, own) + k_all[:, None] * dx
+    landing_nm = jnp.where(logged, lab * sigma, jnp.nan)
+    force = support_lab = None
+    if record:
+        s = flat_ys["support"]
+        support_lab = (jnp.where(back_all[:, None], length - s, s) + k_all[:, None] * dx) * sigma
+        if scene.outputs.lateral_force:
+            force = scene.force_scale_nN * (s - flat_ys["tip"])
+    return dict(height=height, as_scanned=as_scanned, deposit=deposit, x=jnp.arange(plan.n_pixels) * dx * sigma,
+                pixel=dx * sigma, x_line=xi * sigma, obs=obs, landing=landing_nm, profile=profile,
+                complete=flat_ys["complete"], force=force, support=support_lab)
+
+
+def raster(scene: Scene, n_lines: int, spacing_nm, *, pattern: str = "raster", retrace: bool = False,
+           passes: int = 1, frames: int = 1, offsets_nm=None, solver: AbstractTipSolver | None = None,
+           layout: Layout | None = None, neighbours: int | None = None, exposure: str = "reset",
+           progress: bool = False, throw: bool = True) -> RasterImage:
+    """Simulate an image of ``n_lines`` parallel lines ``spacing_nm`` apart (see the module notes).
+
+    Arguments:
+        scene: every line's scene (:func:`rippljax.make_scene`); its
+            ``initial_surface``, if any, is h₀(x) under every line.
+        n_lines: the lines, scanned in order (line m at y = m·Δy).
+        spacing_nm: Δy (nm); a leaf, differentiable.
+        pattern: ``"raster"`` (every line forwards) or ``"zigzag"`` (odd lines backwards).
+        retrace: each line also ploughed back, in the opposite direction, at once.
+        passes: strokes (trace, or trace and retrace) per line before the next line.
+        frames: the whole image scanned this many times, each from the surface the last left.
+        offsets_nm: each line's start along x (nm; e.g. random jitter), rounded to the grid.
+        solver, layout: as for :func:`rippljax.simulate`.
+        neighbours: K, the earlier lines a line feels (default ⌊6σ/Δy⌋; give it when Δy or σ is traced).
+        exposure: the viscoplastic exposure between strokes: ``"reset"`` (each stroke starts unexposed);
+            ``"carried"`` is reserved for the viscoplastic rate's developer (NotImplementedError).
+        progress: report each stroke on stderr.
+        throw: raise when a stroke ended short (as :func:`rippljax.simulate`).
+
+    Returns:
+        A :class:`RasterImage`; ``.observables()`` gives the image observables.
+    """
+    solver = SmoothTracker() if solver is None else solver
+    if exposure not in EXPOSURES:
+        raise ValueError(f"exposure: expected one of {EXPOSURES}, got {exposure!r}")
+    if exposure == "carried":
+        raise NotImplementedError(
+            "exposure='carried': carrying the viscoplastic exposure (TrackerState.exposure) between strokes and "
+            "across lines is left for the viscoplastic rate's developer; use exposure='reset'")
+    validate_scene(scene)
+    solver.validate(scene)
+    L = None
+    if layout is None:
+        L = concrete_length_over_sigma(scene)
+        layout = layout_for(L, solver)
+    plan, used = plan_scan(scene, layout, n_lines, spacing_nm, pattern=pattern, retrace=retrace, passes=passes,
+                           frames=frames, offsets_nm=offsets_nm, neighbours=neighbours, progress=progress,
+                           length_over_sigma=L)
+    out = _image(scene, solver, jnp.asarray(spacing_nm, jnp.result_type(float)), layout, plan)
+    complete = jnp.all(out["complete"])
+    if throw:
+        try:
+            ok = bool(complete)
+        except jax.errors.ConcretizationTypeError:
+            ok = True
+        if not ok:
+            bad = int(np.argmin(np.asarray(out["complete"])))
+            raise ValueError(f"length_um: {ended_short_message(f'stroke {bad} of the image')}")
+    strokes = Strokes(
+        line=np.tile(np.asarray(plan.line), plan.frames),
+        frame=np.repeat(np.arange(plan.frames), plan.n_strokes),
+        backward=np.tile(np.asarray(plan.backward), plan.frames),
+        observables=out["obs"], landing_nm=out["landing"], profile_nm=out["profile"], complete=out["complete"],
+        lateral_force_nN=out["force"], support_nm=out["support"],
+    )
+    return RasterImage(
+        height_nm=out["height"], as_scanned_nm=out["as_scanned"], deposit_nm=out["deposit"], x_nm=out["x"] + used.min(),
+        y_nm=jnp.arange(plan.n_lines) * spacing_nm, pixel_nm=out["pixel"], spacing_nm=spacing_nm,
+        x_line_nm=out["x_line"], offsets_nm=used, strokes=strokes, complete=complete, scene=scene, pattern=pattern,
+        retrace=bool(retrace), passes=int(passes), frames=int(frames),
+    )
+
+
+def passes(scene: Scene, n_passes: int, *, retrace: bool = False, solver: AbstractTipSolver | None = None,
+           layout: Layout | None = None, exposure: str = "reset", throw: bool = True) -> Passes:
+    """``n_passes`` passes over one line, each from the surface the last left (the solver's fields, exactly).
+
+    Trace only (``retrace=False``: the tip returns lifted and ploughs +x again) or
+    trace and retrace (each pass ploughs +x, then −x). The first stroke is
+    :func:`rippljax.simulate` of the scene; a backward stroke over a flat surface
+    is the mirrored trace.
+    """
+    image = raster(scene, 1, 1.0, retrace=retrace, passes=n_passes, solver=solver, layout=layout,
+                   exposure=exposure, throw=throw)
+    st = image.strokes
+    per_pass = 2 if retrace else 1
+    return Passes(pass_index=np.arange(st.line.size) // per_pass, backward=st.backward, x_nm=image.x_line_nm,
+                  profile_nm=st.profile_nm, observables=st.observables, landing_nm=st.landing_nm,
+                  complete=st.complete, scene=scene, retrace=bool(retrace))
