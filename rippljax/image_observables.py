@@ -10,9 +10,12 @@ columns run along the fast-scan axis (pixel p). Definitions:
 
 - Steady part: the columns of each row in the central 60 % of its extent
   (:func:`rippljax.model.steady.steady_columns`, as ``rippljax measure`` and
-  DESIGN.md section 5), every row. Each row's steady segment minus its
-  tapered mean, the taper sin²(πu), u from 0 to 1 over the segment (the taper
-  of ``rippljax measure``'s spectrum and of the simulator's smooth observables).
+  DESIGN.md section 5), every row. Each row's steady segment detrended
+  (offset and tilt by least squares, ``rippljax measure``'s default line
+  levelling, so that a levelled image is left as it is and a simulated one is
+  levelled the same way), minus its tapered mean, the taper sin²(πu), u from
+  0 to 1 over the segment (the taper of ``rippljax measure``'s spectrum and of
+  the simulator's smooth observables).
 - ``amplitude_nm``: √2 × the tapered RMS height over the image,
   √(2 · mean over rows of each row's tapered variance): A for sinusoidal
   ripples, the image's version of ``smooth_amplitude_nm``
@@ -42,7 +45,8 @@ columns run along the fast-scan axis (pixel p). Definitions:
   the peak along f_x and along f_y, within ±half the peak's f_x around it,
   relative to f_x: the spectral peak's width, the inverse of the ripples'
   coherence in periods. The tapers set a floor: an ideal pattern over n_x
-  periods and n_y lines has about 0.3/n_x and 0.3·λ/(n_y·Δy).
+  periods and n_y lines has about 0.3/n_x and 0.3·λ/(n_y·Δy); the box bounds them (a flat
+  spectrum across it gives 0.5/√3 = 0.29).
 
 Smooth in the heights: ``amplitude_nm``, ``adjacent_correlation`` and the
 widths; the peak-based λ and orientation are smooth while the peak stays in
@@ -143,6 +147,11 @@ def observe_image(height, pixel_nm, line_spacing_nm=None, *, trim: float = STEAD
     n = seg.shape[1]
     if n < 8:
         raise ValueError(f"height: {n} columns in the steady part, too few for the image observables (need 8)")
+    # each row detrended over its steady part (offset and tilt, least squares: rippljax measure's default
+    # line levelling, so a levelled image is left as it is), then its tapered mean removed
+    t = xp.arange(n, dtype=dtype) - 0.5 * (n - 1)
+    seg = seg - xp.mean(seg, axis=1)[:, None]
+    seg = seg - (xp.sum(seg * t, axis=1) / xp.sum(t * t))[:, None] * t[None, :]
     w = taper(xp, n, dtype)
     sw = xp.sum(w)
     y = seg - (xp.sum(seg * w, axis=1) / sw)[:, None]
