@@ -107,7 +107,9 @@ class Plan(NamedTuple):
     line, its direction, whether it is the line's first or last stroke, and the
     line's start offset in grid nodes; n_lines, frames; neighbours: K, the
     earlier lines a line feels; n_pixels: columns of the image; progress: report
-    each stroke on stderr.
+    each stroke on stderr; checkpoint: checkpoint every stroke (backprop stores
+    the carry once per stroke and recomputes the stroke; off only to measure
+    what it saves).
     """
 
     line: tuple
@@ -120,6 +122,7 @@ class Plan(NamedTuple):
     neighbours: int
     n_pixels: int
     progress: bool = False
+    checkpoint: bool = True
 
     @property
     def n_strokes(self) -> int:
@@ -435,7 +438,8 @@ def _program(scene: Scene, solver: AbstractTipSolver, spacing_nm, layout: Layout
         zero_g = Fields(jnp.zeros(Gi, dtype), jnp.zeros(Gi, dtype))
         ring = Fields(jnp.zeros((K, Gi), dtype), jnp.zeros((K, Gi), dtype))
         carry = (ring, zero_g, Fields(jnp.zeros(G, dtype), jnp.zeros(G, dtype)))
-        body = jax.checkpoint(functools.partial(stroke, prior, frame))
+        body = functools.partial(stroke, prior, frame)
+        body = jax.checkpoint(body) if plan.checkpoint else body
         _, ys = lax.scan(body, carry, xs)
         return ys
 
@@ -456,11 +460,12 @@ def _program(scene: Scene, solver: AbstractTipSolver, spacing_nm, layout: Layout
         d = (j[:, None] - j[None, :]).astype(dtype) * (spacing_nm / scene.sigma_nm)
         band = jnp.where(jnp.abs(j[:, None] - j[None, :]) <= K, jnp.exp(-0.5 * d * d), 0.0)
 
-        @jax.checkpoint
         def frame(T, f):
             prior = Fields(band @ T.dW, band @ T.d2W)
             ys = frame_scan(prior, f)
             return _add(T, line_deposits(ys)), ys
+
+        frame = jax.checkpoint(frame) if plan.checkpoint else frame
 
         T0 = Fields(jnp.zeros((n, Gi), dtype), jnp.zeros((n, Gi), dtype))
         T, ys = lax.scan(frame, T0, jnp.arange(plan.frames))
