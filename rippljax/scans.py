@@ -60,11 +60,12 @@ Viscoplastic rate. With ``indentation_tau_s`` each stroke starts unexposed
 between strokes and spread across lines like the deposit) is the keyword for
 the viscoplastic rate's developer to fill; it raises NotImplementedError.
 
-Gradients flow to every scene parameter, the spacing Δy and h₀ (the strokes
-are checkpointed one by one: backprop stores the carry once per stroke and
+Gradients flow to N, N0, k, v, the spacing Δy and h₀ (the strokes are
+checkpointed one by one: backprop stores the carry once per stroke and
 recomputes the stroke). Under ``jax.grad`` with respect to Δy pass
-``neighbours`` (the ring's size is static), with respect to σ or L a
-``layout`` (as for :func:`rippljax.simulate`).
+``neighbours`` (the ring's size is static). σ and the line length set the
+image's pixel count and stay concrete (a single line, :func:`rippljax.simulate`,
+is differentiable in them too).
 """
 
 from __future__ import annotations
@@ -302,15 +303,10 @@ def plan_scan(scene: Scene, layout: Layout, n_lines, spacing_nm, *, pattern="ras
     neighbours = min(int(neighbours), n_lines - 1)
     L = length_over_sigma if length_over_sigma is not None else _concrete_float(scene.length_over_sigma, "length_um")
     if L is None or sigma is None:
-        if offsets_nm is not None:
-            raise ValueError("offsets_nm: start offsets are rounded to grid nodes, which needs concrete σ and length")
-        L = (layout.n_nodes - 1) * 1.0  # pixels from the layout alone: see below
-        dx = None
-    else:
-        dx = float(grid_spacing(L, layout.n_nodes))
-    nodes, used = _node_offsets(offsets_nm, n_lines, dx * sigma) if dx is not None else ((0,) * n_lines, np.zeros(n_lines))
-    if dx is None:
-        raise ValueError("length_um: an image needs concrete σ and length (its pixel count is static)")
+        raise ValueError("sigma_nm/length_um: an image's pixel count and its lines' start offsets are static; "
+                         "differentiate an image with respect to N, N0, k, v, the spacing or h₀, not σ or the length")
+    dx = float(grid_spacing(L, layout.n_nodes))
+    nodes, used = _node_offsets(offsets_nm, n_lines, dx * sigma)
     n_pixels = int(math.floor((L + max(nodes) * dx) / dx + 1e-6)) + 1
     g_img = layout.n_nodes + max(nodes)
     if n_lines * strokes_per_line * frames * g_img * 6 > 40 * MAX_BATCH_NODES:

@@ -49,18 +49,25 @@ def test_json_and_measure_of_the_written_file_agree(written, capsys):
     code = main(["raster", *SMALL, "--json"])
     out = json.loads(capsys.readouterr().out)
     assert code == 0
-    for key in ("image_observables", "measured", "strokes", "single_line", "pixel_nm", "spacing_nm", "inputs"):
+    for key in ("image_observables", "strokes", "single_line", "pixel_nm", "spacing_nm", "inputs", "wavelength_nm",
+                "amplitude_nm", "rippled", "n_lines"):
         assert key in out
     assert main(["measure", str(gwy), "--json"]) == 0
     measured = json.loads(capsys.readouterr().out)
-    for key in ("wavelength_nm", "amplitude_nm", "n_rippled_lines", "rippled"):
-        assert measured[key] == pytest.approx(out["measured"][key], rel=1e-9)
-    for key, value in out["image_observables"].items():
-        if isinstance(value, list):
-            np.testing.assert_allclose(np.array(measured["image_observables"][key], float),
-                                       np.array(value, float), rtol=1e-6, atol=1e-9)
-        elif value is not None:
-            assert measured["image_observables"][key] == pytest.approx(value, rel=1e-6, abs=1e-9)
+    # raster's JSON holds measure's keys with measure's numbers (the file stores the heights in float64 metres)
+    for key, value in measured.items():
+        if key in ("file", "channel", "units", "axis", "levelling", "acf_peak_median"):
+            continue  # about the file read, not the image
+        if key == "image_observables":
+            for name, v in value.items():
+                if isinstance(v, list):
+                    np.testing.assert_allclose(np.array(out[key][name], float), np.array(v, float), rtol=1e-9, atol=1e-12)
+                else:
+                    assert out[key][name] == pytest.approx(v, rel=1e-9, abs=1e-12), name
+        elif isinstance(value, float):
+            assert out[key] == pytest.approx(value, rel=1e-9), key
+        else:
+            assert out[key] == value, key
     # the first line ploughs a flat surface: the 1-D model
     line = rj.observables(rj.simulate(rj.figure_3("a", length_um=3.0)))
     assert out["single_line"]["wavelength_nm"] == pytest.approx(float(line.wavelength_nm), rel=1e-6)

@@ -1,17 +1,18 @@
 """``rippljax raster``: an image of parallel lines (the paper's figure 2), written as Gwyddion .gwy, a figure, JSON.
 
 The image is :func:`rippljax.raster` (one row per scan line, the final surface
-along each line's axis unless ``--image as-scanned``); its observables are
-those of :mod:`rippljax.image_observables`, and the JSON also holds what
-``rippljax measure`` reports of the written image (computed from the same
-heights, so the two agree).
+along each line's axis unless ``--image as-scanned``). The JSON is first what
+``rippljax measure`` reports of the written image (its keys and numbers, the
+image observables of :mod:`rippljax.image_observables` included: computed from
+the same heights, so ``rippljax measure FILE.gwy --json`` gives the same), then
+what only the simulator knows (every stroke's observables, the first line's,
+the inputs).
 """
 
 from __future__ import annotations
 
 import math
 import os
-import sys
 
 import jax
 import numpy as np
@@ -169,24 +170,23 @@ def run(args) -> int:
     else:
         im, first = result["image_observables"], result["single_line"]
         lam = f"{im['wavelength_nm']:.1f} nm" if im["wavelength_nm"] is not None else "none"
-        print(f"{args.lines} lines, spacing {spacing:g} nm, {args.pattern}: wavelength = {lam}  "
-              f"amplitude = {im['amplitude_nm']:.3f} nm  orientation = {im['orientation_deg'] or 0:.1f} deg  "
-              f"adjacent correlation = {im['adjacent_correlation'] or float('nan'):.3f}"
+        angle = "-" if im["orientation_deg"] is None else f"{im['orientation_deg']:.1f} deg"
+        order = "-" if im["adjacent_correlation"] is None else f"{im['adjacent_correlation']:.3f}"
+        print(f"{args.lines} lines, spacing {spacing:g} nm, {args.pattern}: wavelength (2-D spectrum) = {lam}  "
+              f"amplitude (sqrt2 RMS) = {im['amplitude_nm']:.3f} nm  ridges = {angle}  adjacent correlation = {order}"
               + (f"  (first line: wavelength {first['wavelength_nm']:.1f} nm, amplitude {first['amplitude_nm']:.3f} nm)"
                  if first and first["wavelength_nm"] is not None else ""))
     return 0
 
 
 def _result(args, scene, image, heights, which, pixel_nm, grid_nm, step_nm) -> dict:
+    """The JSON: ``rippljax measure``'s of the written image (its keys and numbers, image observables included),
+    then what only the simulator knows: every stroke, the first line's 1-D values, the inputs."""
     from ..afm import Topography, measure_image
-    from ..image_observables import observe_image
 
     spacing = float(args.spacing_nm)
-    obs = observe_image(heights, pixel_nm, spacing)
     measured = measure_image(Topography(height_nm=heights, pixel_nm=pixel_nm, line_spacing_nm=spacing,
                                         source="the simulated image"))
-    summary = measured.summary()
-    summary.pop("image_observables", None)  # the same numbers as image_observables above
     st = image.strokes
     o = st.observables
     per_stroke = {
@@ -199,15 +199,13 @@ def _result(args, scene, image, heights, which, pixel_nm, grid_nm, step_nm) -> d
     single = None
     if scene.initial_surface is None:  # the first stroke ploughs a flat surface: the 1-D model's line
         single = {"wavelength_nm": per_stroke["wavelength_nm"][0], "amplitude_nm": per_stroke["amplitude_nm"][0]}
-    return {
-        "image_observables": obs.summary(),
+    return measured.summary() | {
         "image_definition": "final surface along each line's axis" if which == "final"
         else "each line's surface just after its last stroke",
-        "measured": summary,
         "strokes": per_stroke,
         "single_line": single,
-        "n_lines": int(heights.shape[0]), "n_pixels": int(heights.shape[1]), "pixel_nm": pixel_nm,
-        "spacing_nm": spacing, "offsets_nm": np.asarray(image.offsets_nm, float).tolist(),
+        "n_pixels": int(heights.shape[1]), "spacing_nm": spacing,
+        "offsets_nm": np.asarray(image.offsets_nm, float).tolist(),
         "complete": bool(image.complete),
         "inputs": {"N_nm_s": args.N, "N0_J_s": args.N0, "k_N_m": args.k, "v_um_s": args.v, "sigma_nm": args.sigma,
                    "length_um": args.length, "pileup": scene.pileup, "alpha": float(scene.alpha),
