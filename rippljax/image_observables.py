@@ -112,6 +112,11 @@ def _xp(array):
     return np if isinstance(array, np.ndarray) else jnp
 
 
+def _positive(xp, total):
+    """``total``, or NaN where it is not positive (a flat image: no peak), without a division warning."""
+    return xp.where(total > 0, total, np.nan)
+
+
 def _pow2(n: int) -> int:
     return 1 << int(np.ceil(np.log2(max(n, 1))))
 
@@ -187,6 +192,7 @@ def observe_image(height, pixel_nm, line_spacing_nm=None, *, trim: float = STEAD
     log = xp.log(xp.maximum(power, 1e-300 if dtype == np.float64 else 1e-37))
     dfx = 1.0 / (nx * pixel_nm)
     fx0 = fx[ix] + _vertex(xp, log[iy, ix - 1], log[iy, ix], log[iy, ix + 1]) * dfx
+    fx0 = xp.where(power[iy, ix] > 0, fx0, np.nan)  # a flat image has no peak
     if ny > 1 and line_spacing_nm is not None:
         dfy = 1.0 / (ny * line_spacing_nm)
         ky = xp.where(iy < ny // 2 + ny % 2, iy, iy - ny)  # signed bin index
@@ -195,7 +201,7 @@ def observe_image(height, pixel_nm, line_spacing_nm=None, *, trim: float = STEAD
         fy = xp.fft.fftfreq(ny, d=line_spacing_nm).astype(dtype)
         box = (xp.abs(fx[None, :] - fx0) <= WIDTH_BOX * fx0) & (xp.abs(fy[:, None] - fy0) <= WIDTH_BOX * fx0)
         pw = xp.where(box, power, 0.0)
-        total = xp.sum(pw)
+        total = _positive(xp, xp.sum(pw))
         mx = xp.sum(pw * fx[None, :]) / total
         my = xp.sum(pw * fy[:, None]) / total
         width_fast = xp.sqrt(xp.maximum(xp.sum(pw * (fx[None, :] - mx) ** 2) / total, 0.0)) / fx0
@@ -205,7 +211,7 @@ def observe_image(height, pixel_nm, line_spacing_nm=None, *, trim: float = STEAD
         p1 = power[0]
         box = xp.abs(fx - fx0) <= WIDTH_BOX * fx0
         pw = xp.where(box, p1, 0.0)
-        total = xp.sum(pw)
+        total = _positive(xp, xp.sum(pw))
         mx = xp.sum(pw * fx) / total
         width_fast = xp.sqrt(xp.maximum(xp.sum(pw * (fx - mx) ** 2) / total, 0.0)) / fx0
 

@@ -223,6 +223,18 @@ def test_frames_of_one_line_are_its_passes():
     assert list(f.strokes.frame) == [0, 1, 2]
 
 
+def test_frames_rescan_the_image_from_the_surface_the_last_left():
+    img = rj.raster(SCENE, 3, 40.0, frames=2)
+    assert list(img.strokes.frame) == [0, 0, 0, 1, 1, 1] and list(img.strokes.line) == [0, 1, 2] * 2
+    j = np.arange(3)
+    w = np.exp(-0.5 * ((j[:, None] - j[None, :]) * 0.8) ** 2)
+    dep = np.asarray(img.deposit_nm, float)  # each line's deposit over both frames
+    np.testing.assert_allclose(np.asarray(img.height_nm), w @ dep, atol=1e-4 * np.abs(dep).max())
+    # frame 2's first line starts from every line of frame 1 (lines after it too): it ploughs deeper
+    amp = np.asarray(img.strokes.observables.amplitude_nm)
+    assert amp[3] > amp[0]
+
+
 def test_start_offsets_shift_lines_by_whole_pixels():
     img = rj.raster(SCENE, 2, 400.0, offsets_nm=[-3.0, 68.0])  # 71 nm: 7 grid nodes of 10 nm
     assert list(img.offsets_nm) == pytest.approx([-3.0, 67.0])
