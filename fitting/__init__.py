@@ -10,12 +10,14 @@ Predictions come from the simulator's master curves (``rippljax.master_curves``)
 ``fit_profile_data`` fits the simulator itself to phase-free statistics of
 measured lines (``rippljax fit-profile``; ``rippljax.afm`` computes the
 statistics). Optimisers, uncertainty, identifiability and the convergence test
-live here, one rule for both fits. See docs/sections/fitting.md.
+live here, one rule for both fits. ``plot_fit`` draws a fit in the manner of
+the paper's figure 5. See docs/sections/fitting.md.
 """
 
 from .fit_series import FitResult, fit
 from .measurements import COLUMNS, REQUIRED, MeasurementError, Series, parse_series, read_series, series_from_arrays, write_series
 from .models import LoadSeries, OneLoad, model_for
+from .plot import plot_fit
 from .optimisers import METHODS, adam, lbfgs, levenberg_marquardt, levenberg_marquardt_host, optimistix_lm
 from .profile import ProfileData, ProfileFit, fit_profile_data
 from .simulator import simulate_series, simulator_check
@@ -40,6 +42,7 @@ __all__ = [
     "model_for",
     "optimistix_lm",
     "parse_series",
+    "plot_fit",
     "read_series",
     "series_from_arrays",
     "simulate_series",

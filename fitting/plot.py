@@ -5,12 +5,14 @@ from __future__ import annotations
 import numpy as np
 
 
-def plot_fit(result, series, path, curves=None):
-    """Data with error bars, model curves from the master curves; x axis F_N (load series) or v."""
-    import matplotlib
+def plot_fit(result, series, path=None, curves=None):
+    """Data with error bars, model curves from the master curves; x axis F_N (load series) or v.
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    Writes the figure to ``path`` (PNG) when given and returns it (a
+    ``matplotlib.figure.Figure``; a notebook shows it inline). The figure is
+    built without pyplot, so the caller's matplotlib backend is left as it is.
+    """
+    from matplotlib.figure import Figure
 
     import jax.numpy as jnp
     from rippljax.master import master_curves
@@ -37,7 +39,8 @@ def plot_fit(result, series, path, curves=None):
     if series.has_lateral_force:
         panels.append(("lateral_force_max_nN", "lateral_force_max_err_nN", series.has_force,
                        np.asarray(pred.lateral_force_max_nN), "max lateral force F_L,max (nN)"))
-    fig, axes = plt.subplots(1, len(panels), figsize=(4.2 * len(panels), 3.6), constrained_layout=True)
+    fig = Figure(figsize=(4.2 * len(panels), 3.6), layout="constrained")
+    axes = fig.subplots(1, len(panels))
     for ax, (col, err, has, model_y, label) in zip(np.atleast_1d(axes), panels):
         ax.errorbar(x_data[has], getattr(series, col)[has], yerr=getattr(series, err)[has], fmt="o", ms=4,
                     capsize=2, color="k", label="data")
@@ -52,5 +55,6 @@ def plot_fit(result, series, path, curves=None):
     what = f"v = {v_ref:g} µm/s" if by_load else f"F_N = {F_ref:g} nN"
     fig.suptitle(f"rippljax fit ({result.model.replace('_', ' ')}, {what}, pile-up {result.pileup}): "
                  f"χ²/dof = {result.chi2_dof:.3g}", fontsize=10)
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
+    if path is not None:
+        fig.savefig(path, dpi=120)
+    return fig

@@ -8,7 +8,7 @@ from .simulation import Simulation, layout_for, simulate
 from .solvers import SOLVERS, AbstractTipSolver, DynamicTip, Layout, QuasistaticTracker, SmoothTracker
 from .master import MasterCurves, master_curves
 from .sweeps import SweepResult, sweep
-from .regimes import CriticalValue, RegimeBounds, classify, critical_gamma, critical_value, criterion_gamma, regime_bounds
+from .regimes import ONSET_BAND, THRESHOLD_TRACKER, CriticalValue, RegimeBounds, classify, critical_gamma, critical_value, criterion_gamma, regime_bounds
 from .sensitivity import Elasticities, elasticities
 
 __all__ = [
@@ -26,6 +26,8 @@ __all__ = [
     "regime_bounds",
     "sweep",
     "MasterCurves",
+    "ONSET_BAND",
+    "THRESHOLD_TRACKER",
     "master_curves",
     "Layout",
     "Observables",

@@ -7,15 +7,13 @@ import numpy as np
 
 def plot_line(sim, obs, path) -> None:
     """Write a three-panel figure of one simulated line to ``path`` (PNG)."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    from matplotlib.figure import Figure  # no pyplot: the caller's backend is left as it is
 
     scene = sim.scene
     x_um = np.asarray(sim.x_nm) / 1e3
     h = np.asarray(sim.height_nm)
-    fig, axes = plt.subplots(3, 1, figsize=(7.5, 7.5), sharex=True, constrained_layout=True)
+    fig = Figure(figsize=(7.5, 7.5), layout="constrained")
+    axes = fig.subplots(3, 1, sharex=True)
     ax = axes[0]
     ax.plot(x_um, h, color="k", lw=1.0)
     length = float(scene.length_um)
@@ -46,7 +44,6 @@ def plot_line(sim, obs, path) -> None:
     else:
         axes[2].set_xlabel("x (µm)")
     fig.savefig(path, dpi=120)
-    plt.close(fig)
 
 
 def plot_sweeps(panels, path) -> None:
@@ -56,12 +53,10 @@ def plot_sweeps(panels, path) -> None:
     ``numeric`` (where ``rippled`` changes within the sweep) and ``criterion``
     (the analytic critical value, or None).
     """
-    import matplotlib
+    from matplotlib.figure import Figure  # no pyplot: the caller's backend is left as it is
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, axes = plt.subplots(1, len(panels), figsize=(4.6 * len(panels), 3.8), constrained_layout=True, squeeze=False)
+    fig = Figure(figsize=(4.6 * len(panels), 3.8), layout="constrained")
+    axes = fig.subplots(1, len(panels), squeeze=False)
     for ax, panel in zip(axes[0], panels):
         x, obs = np.asarray(panel["x"]), panel["observables"]
         ax.plot(x, np.asarray(obs.wavelength_nm), "o-", color="C0", ms=3, lw=1.2, label="λ")
@@ -78,7 +73,6 @@ def plot_sweeps(panels, path) -> None:
         handles = ax.get_legend_handles_labels()[0] + right.get_legend_handles_labels()[0]
         ax.legend(handles=handles, fontsize=7, loc="upper center")
     fig.savefig(path, dpi=120)
-    plt.close(fig)
 
 
 def plot_master_curves(tables, path) -> None:
@@ -87,12 +81,10 @@ def plot_master_curves(tables, path) -> None:
     tables: ``{label: (columns, curves)}`` with the CSV columns of
     ``rippljax._master.read_table`` and the matching :class:`rippljax.MasterCurves`.
     """
-    import matplotlib
+    from matplotlib.figure import Figure  # no pyplot: the caller's backend is left as it is
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, (top, bottom) = plt.subplots(2, 1, figsize=(6.5, 7.0), sharex=True, constrained_layout=True)
+    fig = Figure(figsize=(6.5, 7.0), layout="constrained")
+    (top, bottom) = fig.subplots(2, 1, sharex=True)
     for i, (label, (columns, curves)) in enumerate(tables.items()):
         color = f"C{i}"
         G = np.linspace(curves.Gamma_min, curves.Gamma_max, 400)
@@ -113,4 +105,3 @@ def plot_master_curves(tables, path) -> None:
     bottom.legend(fontsize=7, ncol=2)
     top.set_title("master curves (simulator; points: table, lines: spline; dotted: Γ_c)", fontsize=9)
     fig.savefig(path, dpi=120)
-    plt.close(fig)

@@ -46,6 +46,12 @@ UPPER_EDGE_LINE = 3000.0
 #: Δs 0.2σ against 0.5568 at 0.02σ (the exact quasistatic tracker: 0.5564-0.5568),
 #: and 0.5561 at Δs 0.05σ.
 THRESHOLD_TRACKER = SmoothTracker(support_step=0.05, grid_step=0.1, newton_iterations=1)
+#: The default step puts the onset of slips 1.4 % high in Γ (docs/sections/accuracy.md).
+#: ``rippljax simulate`` runs a default-resolution line that ends without ripples with Γ
+#: in this band around the analytic criterion 1/S''(0) (which Γ_c lies below: 0.78 of it
+#: in 1D, 0.94 in 3D) again with :data:`THRESHOLD_TRACKER` (Δs 0.05σ, onset within 0.1 %);
+#: the explorer notebook does the same, so that it reports what the command reports.
+ONSET_BAND = (0.6, 1.1)
 
 
 def kernel_centre_curvature(alpha) -> float:

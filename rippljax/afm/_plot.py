@@ -19,16 +19,14 @@ def _shown_line(m: ImageMeasurement) -> int:
 
 def plot_measurement(m: ImageMeasurement, path, title: str = "") -> None:
     """Write the figure to ``path`` (PNG)."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    from matplotlib.figure import Figure  # no pyplot: the caller's backend is left as it is
 
     from ._level import steady_columns
 
     image = m.levelled_nm
     n_panels = 3 if image.shape[0] > 1 else 2
-    fig, axes = plt.subplots(n_panels, 1, figsize=(7.5, 3.0 * n_panels), constrained_layout=True)
+    fig = Figure(figsize=(7.5, 3.0 * n_panels), layout="constrained")
+    axes = fig.subplots(n_panels, 1)
     x_um = np.arange(image.shape[1]) * m.pixel_nm / 1e3
     index = _shown_line(m)
     ax = axes[0]
@@ -70,7 +68,6 @@ def plot_measurement(m: ImageMeasurement, path, title: str = "") -> None:
     ax.set_ylabel("power (normalised)")
     ax.set_title("sin²-tapered power spectrum of that line's steady part", fontsize=9)
     fig.savefig(path, dpi=120)
-    plt.close(fig)
 
 
 
@@ -100,15 +97,13 @@ def aligned_model_line(fit, x_meas_nm):
 def plot_profile_fit(fit, path, title: str = "") -> None:
     """``rippljax fit-profile --plot``: measured median line with the fitted simulation over it, and the height
     distribution (measured mean ± its standard error over lines, model)."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    from matplotlib.figure import Figure  # no pyplot: the caller's backend is left as it is
 
     d = fit.data
     x = np.arange(d.median_line.size) * d.pixel_nm
     model, shift = aligned_model_line(fit, x)
-    fig, axes = plt.subplots(2, 1, figsize=(7.5, 6.2), constrained_layout=True)
+    fig = Figure(figsize=(7.5, 6.2), layout="constrained")
+    axes = fig.subplots(2, 1)
     ax = axes[0]
     lo, hi = d.trim * d.line_length_nm, (1 - d.trim) * d.line_length_nm
     ax.axvspan(lo / 1e3, hi / 1e3, color="0.92", zorder=0, label="steady part")
@@ -131,4 +126,3 @@ def plot_profile_fit(fit, path, title: str = "") -> None:
                  f"model {fit.model_stats[0]:.2f} nm", fontsize=9)
     ax.legend(loc="upper left", fontsize=7)
     fig.savefig(path, dpi=120)
-    plt.close(fig)

@@ -12,7 +12,7 @@ import numpy as np
 import rippljax as rj
 
 from ..plotting import plot_line
-from ..regimes import THRESHOLD_TRACKER
+from ..regimes import ONSET_BAND, THRESHOLD_TRACKER
 from ..simulation import ended_short_message
 from .common import (MAX_NODES, InputError, add_scene_flags, check_output_path, observables_record, scene_and_solver,
                      steps_set_by_hand)
@@ -38,13 +38,6 @@ def _run_settings(args, scene, grid_nm, step_nm) -> dict:
         "grid_step_nm": grid_nm, "support_step_nm": step_nm, "x64": bool(args.x64),
         "accuracy": args.accuracy or "default",
     } | ({"damping_N_s_m": args.damping, "mass_kg": args.mass} if args.solver == "dynamic" else {})
-
-
-#: The default step puts the onset of slips 1.4 % high in Γ (docs/sections/accuracy.md).
-#: A default-resolution line that ends without ripples with Γ in this band around the
-#: analytic criterion 1/S''(0) (which Γ_c lies below: 0.78 of it in 1D, 0.94 in 3D) is
-#: run again with the critical-value tracker (Δs 0.05σ, onset within 0.1 %).
-ONSET_BAND = (0.6, 1.1)
 
 
 def _line_program(solver, layout):
