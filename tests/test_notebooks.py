@@ -19,7 +19,8 @@ For ``explore.ipynb`` an extra cell, run in the same kernel after the notebook, 
 ``explore(...)`` over a few slider settings; ``rippljax simulate --json`` with the same flags must give the same
 λ (within ``RTOL``, or both null) and A (within ``RTOL`` or 1e-6 nm, float32 noise on a flat line).
 
-All five notebooks run in about 4-8 minutes on the project's 2-core machine (one at a time).
+The five notebooks take 4.1 min of kernel CPU in all (one at a time): 2-4 min of wall time on an idle 2-core
+machine, 10 min measured on the shared one at about 4 jobs per core; the callback check adds six command runs.
 """
 
 from __future__ import annotations
