@@ -7,15 +7,13 @@ import numpy as np
 
 def plot_line(sim, obs, path) -> None:
     """Write a three-panel figure of one simulated line to ``path`` (PNG)."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    from matplotlib.figure import Figure  # no pyplot: the caller's backend is left as it is
 
     scene = sim.scene
     x_um = np.asarray(sim.x_nm) / 1e3
     h = np.asarray(sim.height_nm)
-    fig, axes = plt.subplots(3, 1, figsize=(7.5, 7.5), sharex=True, constrained_layout=True)
+    fig = Figure(figsize=(7.5, 7.5), layout="constrained")
+    axes = fig.subplots(3, 1, sharex=True)
     ax = axes[0]
     ax.plot(x_um, h, color="k", lw=1.0)
     length = float(scene.length_um)
@@ -46,7 +44,6 @@ def plot_line(sim, obs, path) -> None:
     else:
         axes[2].set_xlabel("x (µm)")
     fig.savefig(path, dpi=120)
-    plt.close(fig)
 
 
 def plot_sweeps(panels, path) -> None:
@@ -56,12 +53,10 @@ def plot_sweeps(panels, path) -> None:
     ``numeric`` (where ``rippled`` changes within the sweep) and ``criterion``
     (the analytic critical value, or None).
     """
-    import matplotlib
+    from matplotlib.figure import Figure  # no pyplot: the caller's backend is left as it is
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, axes = plt.subplots(1, len(panels), figsize=(4.6 * len(panels), 3.8), constrained_layout=True, squeeze=False)
+    fig = Figure(figsize=(4.6 * len(panels), 3.8), layout="constrained")
+    axes = fig.subplots(1, len(panels), squeeze=False)
     for ax, panel in zip(axes[0], panels):
         x, obs = np.asarray(panel["x"]), panel["observables"]
         ax.plot(x, np.asarray(obs.wavelength_nm), "o-", color="C0", ms=3, lw=1.2, label="λ")
@@ -78,7 +73,6 @@ def plot_sweeps(panels, path) -> None:
         handles = ax.get_legend_handles_labels()[0] + right.get_legend_handles_labels()[0]
         ax.legend(handles=handles, fontsize=7, loc="upper center")
     fig.savefig(path, dpi=120)
-    plt.close(fig)
 
 
 def plot_master_curves(tables, path) -> None:
@@ -87,12 +81,10 @@ def plot_master_curves(tables, path) -> None:
     tables: ``{label: (columns, curves)}`` with the CSV columns of
     ``rippljax._master.read_table`` and the matching :class:`rippljax.MasterCurves`.
     """
-    import matplotlib
+    from matplotlib.figure import Figure  # no pyplot: the caller's backend is left as it is
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, (top, bottom) = plt.subplots(2, 1, figsize=(6.5, 7.0), sharex=True, constrained_layout=True)
+    fig = Figure(figsize=(6.5, 7.0), layout="constrained")
+    (top, bottom) = fig.subplots(2, 1, sharex=True)
     for i, (label, (columns, curves)) in enumerate(tables.items()):
         color = f"C{i}"
         G = np.linspace(curves.Gamma_min, curves.Gamma_max, 400)
@@ -116,16 +108,13 @@ def plot_master_curves(tables, path) -> None:
     plt.close(fig)
 
 
-def plot_raster(image, path, *, which: str = "final", force_map=None, title: str = "") -> None:
+def plot_raster(image, path, *, which: str = "final", force_map=None, title: str = ""):
     """A figure in the manner of the paper's figure 2(a): the image, one line's profile and, given
     ``force_map`` (nN, one row per line), the lateral force map and that line's force.
 
     image: a :class:`rippljax.RasterImage`; which: the image shown (``final`` or ``as_scanned``).
     """
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    from matplotlib.figure import Figure  # no pyplot: the caller's backend is left as it is
 
     heights = np.asarray(image.height_nm if which == "final" else image.as_scanned_nm, float)
     x_um = np.asarray(image.x_nm, float) / 1e3
@@ -133,8 +122,8 @@ def plot_raster(image, path, *, which: str = "final", force_map=None, title: str
     n_lines = heights.shape[0]
     row = n_lines // 2
     panels = 4 if force_map is not None else 2
-    fig, axes = plt.subplots(panels, 1, figsize=(7.5, 2.6 * panels + 0.6), constrained_layout=True,
-                             gridspec_kw={"height_ratios": [2, 1] * (panels // 2)})
+    fig = Figure(figsize=(7.5, 2.6 * panels + 0.6), layout="constrained")
+    axes = fig.subplots(panels, 1, gridspec_kw={"height_ratios": [2, 1] * (panels // 2)})
     spacing = float(image.spacing_nm)
     extent = (x_um[0], x_um[-1], y_um[-1] + spacing / 2e3, y_um[0] - spacing / 2e3)
     shown = axes[0].imshow(heights, aspect="auto", cmap="afmhot", extent=extent, interpolation="nearest")
@@ -167,4 +156,4 @@ def plot_raster(image, path, *, which: str = "final", force_map=None, title: str
         axes[3].set_ylabel("F_L (nN)")
         axes[3].set_xlabel("fast axis x (µm)")
     fig.savefig(path, dpi=120)
-    plt.close(fig)
+    return fig
