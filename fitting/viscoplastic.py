@@ -45,8 +45,10 @@ import rippljax as rj
 from rippljax.batch import run_lines
 from rippljax.model import groups
 
-from .models import BOUNDS, canonical_fixes, canonical_name, model_for
+from .models import canonical_fixes, canonical_name, model_for
+from .master_fit import fit_master
 from .optimisers import levenberg_marquardt_host
+from .result import FitResult
 from .simulator import line_length_over_sigma
 from .uncertainty import CONVERGED_CHI2_DECREASE, RTOL_FINITE_DIFFERENCE, analyse_jacobian, derived_from_gradient
 
@@ -144,8 +146,6 @@ def fit_viscoplastic(series, *, tau="free", pileup="1d", fix=None, offset=False,
     LM run). Returns a :class:`fitting.FitResult` whose names end with
     ``indentation_tau_s``; ``extra`` holds what only this fit reports.
     """
-    from .fit_series import FitResult, fit
-
     if pileup not in ("1d", "3d"):
         raise ValueError(f"--pileup: expected 1d or 3d, got {pileup!r}")
     free_tau = isinstance(tau, str)
@@ -177,10 +177,10 @@ def fit_viscoplastic(series, *, tau="free", pileup="1d", fix=None, offset=False,
     start_series = series if fast.size >= order.size else _subset(series, np.union1d(fast, np.flatnonzero(~series.rippled)))
     try:
         with jax.enable_x64(True):
-            base = fit(start_series, pileup=pileup, fix=fixed, offset=offset, n_starts=12)
+            base = fit_master(start_series, pileup=pileup, fix=fixed, offset=offset)
     except ValueError:  # e.g. a load series whose fastest rows share one load
         with jax.enable_x64(True):
-            base = fit(series, pileup=pileup, fix=fixed, offset=offset, n_starts=12)
+            base = fit_master(series, pileup=pileup, fix=fixed, offset=offset)
     start = dict(base.raw_values)
     if length_over_sigma is None:
         length_over_sigma = line_length_over_sigma(series.wavelength_nm[series.rippled] / start["sigma_nm"])
@@ -394,7 +394,6 @@ def _edge(series, model, p, pileup, L, solver):
     from rippljax.regimes import critical_gamma, critical_value
 
     v_ref = float(np.median(series.v_um_s))
-    F_ref = float(np.median(series.F_N_nN))
     logp = {n: math.log(v) for n, v in p.items() if n != TAU}
     N, N0, k, sigma = (float(np.exp(a)) for a in np.asarray(_Model(series, model, pileup, L).row_logs(logp))[:, 0])
     scene = rj.make_scene(sigma_nm=sigma, N_nm_s=max(N, 1e-9), N0_J_s=N0, k_N_m=k, v_um_s=v_ref,
