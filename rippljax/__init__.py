@@ -53,6 +53,7 @@ __all__ = [
     "make_scene",
     "observables",
     "simulate",
+    "validate_scene",
     "steady_taper",
 ]
 __version__ = "0.1.0"

@@ -105,7 +105,6 @@ def plot_master_curves(tables, path) -> None:
     bottom.legend(fontsize=7, ncol=2)
     top.set_title("master curves (simulator; points: table, lines: spline; dotted: Γ_c)", fontsize=9)
     fig.savefig(path, dpi=120)
-    plt.close(fig)
 
 
 def plot_raster(image, path, *, which: str = "final", force_map=None, title: str = ""):

@@ -11,7 +11,6 @@ import rippljax as rj
 
 from .. import regimes
 from ..model.limits import MAX_SWEEP_POINTS, check_batch
-from ..simulation import layout_for as layout_checked
 from ..model.scene import validate_scene
 from ..plotting import plot_sweeps
 from ..sweeps import sweep
