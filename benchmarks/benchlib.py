@@ -182,7 +182,8 @@ def write_results(name, *, title, tables, data, machine, quick, out_dir=None, no
 
 
 SCRIPTS = {"line": "bench_line.py", "sweep": "bench_sweep.py", "accuracy": "bench_accuracy.py",
-           "fit": "bench_fit.py", "afm_accuracy": "afm_accuracy.py"}
+           "fit": "bench_fit.py", "afm_accuracy": "afm_accuracy.py", "gradients": "bench_gradients.py",
+           "regimes": "bench_regimes.py", "raster": "bench_raster.py"}
 
 
 def name_to_script(name):

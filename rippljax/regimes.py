@@ -220,8 +220,18 @@ def _upper_edge(scene, Gamma_c, solver, progress):
     return 0.5 * (edge_wide + edge_near), 0.5 * abs(edge_wide - edge_near), samples
 
 
-def regime_bounds(scene: Scene, *, solver=None, rtol: float = 2e-3, progress=False) -> RegimeBounds:
-    """Γ_c, Γ_b and Γ_u of the scene's pile-up law (the rest of the scene does not matter)."""
+def regime_bounds(scene: Scene, *, solver=None, rtol: float = 2e-4, progress=False) -> RegimeBounds:
+    """Γ_c, Γ_b and Γ_u of the scene's pile-up law (the rest of the scene does not matter).
+
+    Arguments:
+        scene: only its pile-up law α matters.
+        solver: the tip model (default :class:`~rippljax.SmoothTracker`).
+        rtol: the relative width of Γ_c's bracket (on a line of ``REGIME_LINE`` σ).
+        progress: report each round of lines on stderr.
+
+    Returns:
+        A :class:`RegimeBounds` (Γ_c the bracket's midpoint).
+    """
     alpha = float(scene.alpha)
     lo, hi = critical_gamma(scene, length_over_sigma=REGIME_LINE, solver=solver, rtol=rtol, progress=progress)
     Gamma_c = 0.5 * (lo + hi)

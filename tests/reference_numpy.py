@@ -438,11 +438,20 @@ def height_nm(result, N_nm_s, sigma_nm, v_um_s):
     return (float(N_nm_s) * float(sigma_nm) / v_nm_s) * result["W"] / Gamma
 
 
-def observables(result, N_nm_s, sigma_nm, v_um_s):
+#: A slip is a jump of the tip of more than this (units of sigma) from where it
+#: left its pit (the fold point with ``locate_folds=True``): the definition of
+#: rippljax (``rippljax.solvers.slips.MIN_SLIP``), restated here so that both
+#: count the same events. Near the onset the folds first give jumps shorter than
+#: a half-width, which leave no ripple; 0 counts every fold.
+MIN_SLIP = 1.0
+
+
+def observables(result, N_nm_s, sigma_nm, v_um_s, min_slip=MIN_SLIP):
     """Ripple observables of one simulated line, in nm.
 
     Steady part: xi in [0.2 L/sigma, 0.8 L/sigma] (the line [0, L] without
-    its first and last 20 %).
+    its first and last 20 %). Slips: the jumps longer than ``min_slip``
+    (sigma) from where the tip left its pit.
 
     Returns dict with
         'wavelength_nm'  mean spacing of consecutive slip positions
@@ -450,7 +459,7 @@ def observables(result, N_nm_s, sigma_nm, v_um_s):
                          the steady part, times sigma; None if < 2 such slips
         'amplitude_nm'   half of (max - min) of h over the steady part
         'max_height_nm'  max of h over the steady part
-        'n_slips'        total number of slips on the line
+        'n_slips'        total number of slips (longer than min_slip) on the line
         'rippled'        True if at least 2 slips lie in the steady part
     """
     L = result["length_over_sigma"]
@@ -460,8 +469,9 @@ def observables(result, N_nm_s, sigma_nm, v_um_s):
     steady = (xi >= a) & (xi <= b)
     hs = h[steady]
 
-    pos = result["slip_from"]
-    pos = pos[(pos >= a) & (pos <= b)]
+    counted = result["slip_to"] - result["slip_from"] > min_slip
+    slips = result["slip_from"][counted]
+    pos = slips[(slips >= a) & (slips <= b)]
     if pos.size >= 2:
         wavelength = float(np.mean(np.diff(np.sort(pos)))) * float(sigma_nm)
     else:
@@ -471,7 +481,7 @@ def observables(result, N_nm_s, sigma_nm, v_um_s):
         "wavelength_nm": wavelength,
         "amplitude_nm": 0.5 * float(hs.max() - hs.min()),
         "max_height_nm": float(hs.max()),
-        "n_slips": int(result["slip_from"].size),
+        "n_slips": int(slips.size),
         "rippled": bool(pos.size >= 2),
     }
 

@@ -227,7 +227,7 @@ BATCHED = [
     (["critical", "--param", "N", "--rtol", "0.5"], "--rtol"),
     (["critical", "--param", "N", "--rtol", "nan"], "--rtol"),
     (["critical", "--param", "k", "--N0", "0"], "--N0"),
-    (["critical", "--param", "v", "--length", "1e4"], "--length"),
+    (["critical", "--param", "v", "--length", "5e4"], "--length"),  # 5e6 grid nodes: over the line limit
     (["critical", "--param", "v", "--length", "500", "--support-step", "0.5", "--grid-step", "1"],
      "--length"),  # 42 lines of 1e9 node-steps
     (["critical", "--param", "x"], "--param"),

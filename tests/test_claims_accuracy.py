@@ -45,15 +45,15 @@ def figure_3a_reference(converged_reference):
 
 
 def test_headline_figure_3a_default(figure_3a_reference):
-    """README: rj.simulate(rj.figure_3("a")): λ 231.88 nm (−0.062 % from converged), A 1.2671 nm (+0.043 %)."""
+    """README: rj.simulate(rj.figure_3("a")): λ 232.035 nm (+0.003 % from converged), A 1.2669 nm (+0.026 %)."""
     with jax.enable_x64(False):  # the claim is the float32 default's
         obs = rj.observables(rj.simulate(rj.figure_3("a")))
     assert bool(obs.rippled) and obs.amplitude_nm.dtype == np.float32
-    assert abs(float(obs.wavelength_nm) - 231.88) <= 0.005 + 0.01  # the stated digits, + 5e-5 relative
-    assert abs(float(obs.amplitude_nm) - 1.2671) <= 0.00005 + 0.00006
+    assert abs(float(obs.wavelength_nm) - 232.035) <= 0.0005 + 0.012  # the stated digits, + 5e-5 relative
+    assert abs(float(obs.amplitude_nm) - 1.2669) <= 0.00005 + 0.00006
     lam, amp = errors_pct(obs, figure_3a_reference)
-    assert_pinned(lam, -0.062, what="λ")
-    assert_pinned(amp, +0.043, what="A")
+    assert_pinned(lam, +0.003, what="λ")
+    assert_pinned(amp, +0.026, what="A")
     # and the converged reference itself is the README's (232.027 nm, 1.2666 nm) and the paper's (231 nm, 1.3 nm)
     assert abs(figure_3a_reference["wavelength_nm"] - 232.027) <= 0.0005
     assert abs(figure_3a_reference["amplitude_nm"] - 1.2666) <= 0.00005
@@ -64,12 +64,12 @@ def test_headline_figure_3a_default(figure_3a_reference):
 @pytest.mark.parametrize(
     "solver, lam_pct, amp_pct",
     [
-        pytest.param(FAST, -0.064, +0.009, id="fast"),  # README bench: --accuracy fast row
+        pytest.param(FAST, +0.001, -0.013, id="fast"),  # README bench: --accuracy fast row
         pytest.param(rj.QuasistaticTracker(), -0.012, -0.002, id="quasistatic"),  # Δs σ/200, Δx σ/25 row
-        # --accuracy precise in float32 (README: "0.012 % in float32, the reference's floor"; that figure
-        # is the worst of three regimes against the quasistatic float64 reference; against the NumPy
-        # reference on figure 3(a) it measures +0.0024 %, +0.0125 %)
-        pytest.param(PRECISE, +0.0024, +0.0125, id="precise-float32"),
+        # --accuracy precise in float32 (the presets table gives the worst of three regimes against the
+        # quasistatic float64 reference; against the NumPy reference on figure 3(a) it measures
+        # +0.0018 %, +0.0082 %)
+        pytest.param(PRECISE, +0.0018, +0.0082, id="precise-float32"),
     ],
 )
 def test_preset_rows_on_figure_3a(figure_3a_reference, solver, lam_pct, amp_pct):
@@ -83,13 +83,13 @@ def test_preset_rows_on_figure_3a(figure_3a_reference, solver, lam_pct, amp_pct)
 @pytest.mark.parametrize(
     "Gamma, length_over_sigma, lam_pct, amp_pct, worst_claim_pct",
     [
-        # README presets table, default row: "near Γ_c 0.08 %" (Γ = 0.58, 200σ). Against the
-        # quasistatic float64 reference of bench_accuracy: λ −0.082 %, A −0.063 %; the NumPy
-        # reference puts A at −0.035 %.
-        pytest.param(0.58, 200.0, -0.0830, -0.0350, 0.085, id="near-Gamma_c"),
-        # "0.34 % (bumps)" (Γ = 1.5, 400σ): against the quasistatic reference λ −0.327 %, A −0.341 %;
-        # against the NumPy reference (itself ≈ 0.04 % low on bumps at dx σ/50) −0.287 %, −0.299 %.
-        pytest.param(1.5, 400.0, -0.2872, -0.2991, 0.34, id="bumps"),
+        # README presets table, default row, near Γ_c (Γ = 0.58, 200σ): against the NumPy reference
+        # λ −0.0015 %, A +0.0070 %, inside the table's worst default error (against the quasistatic
+        # float64 reference of bench_accuracy)
+        pytest.param(0.58, 200.0, -0.0015, +0.0070, 0.07, id="near-Gamma_c"),
+        # bumps (Γ = 1.5, 400σ): against the NumPy reference (itself ≈ 0.04 % low on bumps at dx σ/50)
+        # +0.054 %, +0.055 %
+        pytest.param(1.5, 400.0, +0.0544, +0.0552, 0.07, id="bumps"),
     ],
 )
 def test_default_in_the_other_regimes(converged_reference, Gamma, length_over_sigma, lam_pct, amp_pct,
@@ -109,8 +109,8 @@ def test_default_in_the_other_regimes(converged_reference, Gamma, length_over_si
     [
         # 3D pile-up law (α from eq. 4), the reference run with the same α: default (float32) and
         # precise (float64) errors of (λ, A) in %
-        pytest.param(0.9, (-0.0820, -0.1461), (+0.0031, +0.0143), id="3d-0.9"),
-        pytest.param(1.2, (-0.1074, -0.0336), (+0.0048, +0.0047), id="3d-1.2"),
+        pytest.param(0.9, (+0.0047, +0.0159), (+0.0027, +0.0118), id="3d-0.9"),
+        pytest.param(1.2, (+0.0077, +0.0105), (+0.0055, +0.0047), id="3d-1.2"),
     ],
 )
 def test_3d_pileup_against_the_reference_with_the_same_alpha(converged_reference, Gamma, default_pct, precise_pct):

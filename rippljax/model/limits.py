@@ -83,9 +83,11 @@ def check_line(length_over_sigma: float, solver, *, where: str = "length_um", no
         if not math.isfinite(step) or step <= 0:
             raise ValueError(f"{named or name}: must be a positive finite number of σ, got {step:g}")
         if L / step > limit:
-            raise ValueError(f"{named or where}: a line of {L:.4g}σ at a {name.replace('_', ' ')} of {step:.3g}σ "
+            named = named or where
+            length = "" if named == where else f" ({where})"
+            raise ValueError(f"{named}: a line of {L:.4g}σ{length} at a {name.replace('_', ' ')} of {step:.3g}σ "
                              f"needs {L / step:.3g} {'steps' if name == 'support_step' else 'grid nodes'} "
-                             f"(limit {limit})")
+                             f"(limit {limit}); use a shorter line or a coarser {name.replace('_', ' ')}")
     return L
 
 
