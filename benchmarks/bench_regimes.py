@@ -41,7 +41,7 @@ def main(argv=None):
     b1, b3 = bounds["1d"], bounds["3d"]
     printed = {
         law: {"Gamma_c": f"{b['Gamma_c']:.4f}", "criterion": f"{b['Gamma_c_criterion']:.4f}",
-              "inverse_criterion": f"{1 / b['Gamma_c_criterion']:.3f}", "Gamma_b": f"{b['Gamma_b']:.3f}",
+              "inverse_criterion": f"{1 / b['Gamma_c_criterion']:.3f}", "Gamma_b": f"{b['Gamma_b']:.2f}",
               "Gamma_u": f"{b['Gamma_u']:.3f}", "Gamma_u_err": f"{b['Gamma_u_err']:.3f}",
               "width": f"{b['trace_width_over_sigma']:.2f}"}
         for law, b in bounds.items()
@@ -63,7 +63,8 @@ def main(argv=None):
     what = ("`rj.regime_bounds` per pile-up law and `rj.critical_value(..., 'k')` (what `rippljax regimes` and "
             "`rippljax critical` run), float32, default SmoothTracker; Γ_c bracketed to 1e-4 on 400σ, Γ_b where "
             "λ equals the trace width (|S| > 1 % of its peak), Γ_u by a power-law extrapolation of λ to an "
-            "infinite line. Measured by")
+            "infinite line (Γ_b to two decimals: the ladder's interpolation, within 0.5 % of the NumPy reference's crossing). "
+            "Measured by")
     tables = {"regimes": benchlib.caption("bench_regimes.py", machine, False, what) + "\n\n"
               + benchlib.markdown_table(("quantity", "1D (α = 1/2)", "3D (eq. 4)", "reference"), rows)}
     print()

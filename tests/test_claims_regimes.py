@@ -1,33 +1,28 @@
 """Γ_c, Γ_b, Γ_u and the critical value: the README/sweeps table pinned, through rj.regime_bounds and the
 ``rippljax regimes --json`` / ``rippljax critical --json`` commands, and against independent oracles.
 
-README "Sweeps, critical values, regimes" and docs/sections/sweeps.md (float32; Γ_c by the
-critical-value tracker, Δs 0.05σ, on 400σ; Γ_b, Γ_u by the default tracker):
-
-| quantity | 1D | 3D |
-| Γ_c | 0.5556 | 0.7933 |
-| criterion 1/S''(0) | 0.7112 | 0.8616 |
-| Γ_b | 1.199 | 1.410 |
-| Γ_u | 1.996 ± 0.004 | 2.40 ± 0.006 |
-| k_c (N0 0.56e-12, σ 50 nm, v 10 µm/s, 10 µm) | 2.016 numeric, 1.575 criterion | |
+The stated numbers are the table the README and docs/sections/sweeps.md show, read from
+benchmarks/results/regimes.json (written by benchmarks/bench_regimes.py; tests/test_readme_tables.py
+ties the README's table to that file). Each is recomputed here and must equal the printed digits
+(half a unit of the last one, plus EXTRA for another CPU's float32 rounding).
 
 Oracles: the criterion in closed form 1/(1 + 6αe⁻²) with α from eq. (4) by quadrature
 (tests/reference_numpy.alpha_3d); Γ_c bisected with the NumPy reference (both pile-up laws, same
-400σ line); λ of the NumPy reference at Γ_b against the trace width found from the reference's
-kernel by root finding. Γ_u has no independent check here (λ near the edge needs lines of
-thousands of σ); it is pinned to the stated digits and DESIGN.md's ≈ 2.0.
+400σ line, the same slip rule: a jump of more than 1σ from the fold); λ of the NumPy reference at
+Γ_b against the trace width found from the reference's kernel by root finding. Γ_u has no
+independent check here (λ near the edge needs lines of thousands of σ); it is pinned to the stated
+digits and DESIGN.md's ≈ 2.0.
 
-regime_bounds runs ≈ 90 lines; it is called once per law (≈ 27 s 1D, 18 s 3D on 2 cores) and the
-command reuses its compiled programs.
+regime_bounds runs ≈ 100 lines; it is called once per law and the command reuses its compiled
+programs.
 """
-
-from __future__ import annotations
 
 import contextlib
 import io
 import json
 import math
 import os
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -38,11 +33,17 @@ import rippljax as rj
 from rippljax.cli import main
 
 LAWS = ("1d", "3d")
-#: the README/sweeps table
-STATED = {
-    "1d": dict(Gamma_c=0.5556, criterion=0.7112, Gamma_b=1.199, Gamma_u=1.996, Gamma_u_err=0.004, width=9.70),
-    "3d": dict(Gamma_c=0.7933, criterion=0.8616, Gamma_b=1.410, Gamma_u=2.40, Gamma_u_err=0.006, width=8.93),
-}
+RESULTS = json.loads((Path(__file__).resolve().parents[1] / "benchmarks" / "results" / "regimes.json").read_text())
+PRINTED = RESULTS["data"]["printed"]
+
+
+def stated(law, key):
+    """The printed value of ``key`` for ``law`` and half a unit of its last digit."""
+    text = PRINTED[law][key]
+    decimals = len(text.split(".")[1]) if "." in text else 0
+    return float(text), 0.5 * 10.0 ** -decimals
+
+
 #: a little float32 room beyond the printed digits (the bracket is cut on fixed Γ grids, so the values
 #: are reproducible on one machine; another CPU's rounding can move a bracket only at a line on the edge)
 EXTRA = 1e-4
@@ -116,9 +117,12 @@ def bracket_around(Gamma, offset_pct, half_width=6e-4):
     return centre * (1 - half_width), centre * (1 + half_width)
 
 
-#: (JAX Γ_c) / (NumPy reference Γ_c) − 1 on 400σ, measured (%): 1D +0.239 (reference 0.55428; at
-#: ds σ/100, dx σ/50 it is 0.55413, +0.27 %), 3D −0.006 (reference 0.79336; finer: 0.79306, +0.03 %)
-GAMMA_C_OFFSET_PCT = {"1d": +0.239, "3d": -0.006}
+#: (JAX Γ_c) / (NumPy reference Γ_c) − 1 on 400σ, measured (%), the reference counting slips as
+#: rippljax does (jumps of more than 1σ from the fold): 1D −0.033 (reference 0.55811), 3D −0.032
+#: (reference 0.79894)
+GAMMA_C_OFFSET_PCT = {"1d": -0.033, "3d": -0.032}
+#: README/sweeps.md: the default's Γ_c lies within this of the NumPy reference's (%)
+GAMMA_C_CLAIM_PCT = 0.05
 
 
 @pytest.fixture(scope="module")
@@ -147,25 +151,21 @@ def trace_width_of_kernel(alpha, fraction=0.01):
 @pytest.mark.parametrize("law", LAWS)
 def test_regime_bounds_as_stated(bounds, law):
     b = bounds(law)
-    s = STATED[law]
     alpha = alpha_of(law)
     assert b.alpha == pytest.approx(alpha, rel=1e-12)
-    # printed digits: half a unit of the last one, plus EXTRA
-    assert abs(b.Gamma_c - s["Gamma_c"]) <= 0.5e-4 + EXTRA, b.Gamma_c
-    assert abs(b.Gamma_b - s["Gamma_b"]) <= 0.5e-3 + EXTRA, b.Gamma_b
-    digits_u = 0.5e-3 if law == "1d" else 0.5e-2
-    assert abs(b.Gamma_u - s["Gamma_u"]) <= digits_u + EXTRA, b.Gamma_u
-    assert abs(b.Gamma_u_err - s["Gamma_u_err"]) <= 0.5e-3 + EXTRA, b.Gamma_u_err
+    for key, field in (("Gamma_c", "Gamma_c"), ("Gamma_b", "Gamma_b"), ("Gamma_u", "Gamma_u"),
+                       ("Gamma_u_err", "Gamma_u_err"), ("width", "trace_width_over_sigma")):
+        value, half_unit = stated(law, key)
+        assert abs(getattr(b, field) - value) <= half_unit + EXTRA * value, (law, key, getattr(b, field), value)
     # the criterion: Γ = 1/S''(0), S''(0) = 1 + 6αe⁻² in closed form (paper: 1/1.406 in 1D)
     closed_form = 1.0 / (1.0 + 6.0 * alpha * math.exp(-2.0))
     assert b.Gamma_c_criterion == pytest.approx(closed_form, rel=1e-6)
-    assert abs(b.Gamma_c_criterion - s["criterion"]) <= 0.5e-4
+    value, half_unit = stated(law, "criterion")
+    assert abs(b.Gamma_c_criterion - value) <= half_unit
     if law == "1d":
         assert round(1.0 / b.Gamma_c_criterion, 3) == 1.406  # the paper's appendix A.1.2
-    # the trace width (sweeps.md: 9.70σ, 8.93σ) against the kernel's own root
-    exact = trace_width_of_kernel(alpha)
-    assert b.trace_width_over_sigma == pytest.approx(exact, abs=2e-3)
-    assert abs(exact - s["width"]) <= 0.005
+    # the trace width against the kernel's own root
+    assert b.trace_width_over_sigma == pytest.approx(trace_width_of_kernel(alpha), abs=2e-3)
     # ordering and DESIGN.md's round numbers (1D: Γ_c ≈ 0.55, Γ_b ≈ 1.2, Γ_u ≈ 2.0)
     assert b.Gamma_c < b.Gamma_c_criterion < b.Gamma_b < b.Gamma_u
     if law == "1d":
@@ -192,16 +192,10 @@ def test_gamma_c_against_the_numpy_reference(bounds, reference_onset, law):
     assert abs(offset - GAMMA_C_OFFSET_PCT[law]) <= 0.05, f"{law}: Γ_c {offset:+.3f} % from the reference"
 
 
-@pytest.mark.parametrize("law", [
-    pytest.param("1d", marks=pytest.mark.xfail(strict=True, reason=(
-        "README/accuracy.md: Γ_c 'within 0.2 %' at Δs 0.05σ; the NumPy reference on the same 400σ line puts "
-        "the 1D onset 0.24 % lower (0.5543; 0.27 % at its finer ds σ/100), so the claim holds against the "
-        "JAX trackers only"))),
-    "3d",
-])
-def test_gamma_c_within_0p2_percent_as_the_readme_claims(bounds, reference_onset, law):
+@pytest.mark.parametrize("law", LAWS)
+def test_gamma_c_within_the_claim_of_the_reference(bounds, reference_onset, law):
     lo, hi = reference_onset(law)
-    assert abs(bounds(law).Gamma_c / (0.5 * (lo + hi)) - 1) <= 2e-3
+    assert abs(bounds(law).Gamma_c / (0.5 * (lo + hi)) - 1) <= GAMMA_C_CLAIM_PCT / 100
 
 
 @pytest.fixture(scope="module")
@@ -241,19 +235,18 @@ def test_gamma_b_against_the_numpy_reference(bounds, reference_at_gamma_b, law):
 
 
 @pytest.mark.parametrize("law", LAWS)
-@pytest.mark.xfail(strict=True, reason=(
-    "README: Γ_b 1.199 / 1.410 'λ = one trace width'; the coarse ladder's log-linear interpolation puts it "
-    "0.34 % / 0.21 % below the NumPy reference's crossing (1.2031 / 1.4127): write Γ_b ≈ 1.20 / 1.41"))
 def test_gamma_b_to_its_stated_digits_of_the_reference(bounds, reference_at_gamma_b, law):
+    """The table prints Γ_b to two decimals: the reference's own crossing rounds to the same."""
     _, _, crossing = reference_at_gamma_b(law)
-    assert abs(bounds(law).Gamma_b - crossing) <= 0.5e-3 + EXTRA
+    value, half_unit = stated(law, "Gamma_b")
+    assert abs(crossing - value) <= half_unit + EXTRA, (law, crossing, value)
 
 
 #: the paper's figure 4(c) scene (appendix A.1.2): N = 95 nm/s, N0 = 0.56e-12 J/s, σ = 50 nm, v = 10 µm/s
 CRITICAL_ARGS = ("critical", "--param", "k", "--N", "95", "--N0", "0.56e-12", "--json")
-#: (JAX Γ_c on this 200σ line) / (reference Γ_c) − 1, measured: +0.16 % (reference 0.55473; at ds σ/100
-#: 0.55452)
-CRITICAL_OFFSET_PCT = +0.160
+#: (JAX Γ_c on this 200σ line, the midpoint of its 1e-3 bracket) / (reference Γ_c) − 1, measured:
+#: −0.035 % (reference 0.55814, same slip rule)
+CRITICAL_OFFSET_PCT = -0.035
 
 
 def test_critical_command_k_c():
@@ -261,16 +254,18 @@ def test_critical_command_k_c():
     assert out["param"] == "k" and out["unit"] == "N/m" and out["rtol"] == 1e-3
     lo, hi = out["numeric_bracket"]
     assert lo <= out["numeric"] <= hi and hi / lo - 1 <= 1e-3
-    # README: k_c 2.016 N/m numeric, 1.575 N/m criterion (paper: ≈ 2.15 and 1.57)
-    assert abs(out["numeric"] - 2.016) <= 0.0005 + 2.016 * EXTRA
-    assert abs(out["criterion"] - 1.575) <= 0.0005
+    # README (results/regimes.json): k_c numeric and criterion to their printed digits (paper: ≈ 2.15 and 1.57)
+    numeric, half_unit = stated("k_c", "numeric")
+    assert abs(out["numeric"] - numeric) <= half_unit + numeric * EXTRA
+    criterion, half_unit = stated("k_c", "criterion")
+    assert abs(out["criterion"] - criterion) <= half_unit
     # the criterion in closed form: k = N0/(σ v Γ), Γ = 1/(1 + 3e⁻²)
     sigma_v = 50e-9 * 10e-6  # m · m/s
     assert out["criterion"] == pytest.approx(0.56e-12 / sigma_v * (1 + 3 * math.exp(-2.0)), rel=1e-6)
     assert out["Gamma_c_criterion"] == pytest.approx(1 / (1 + 3 * math.exp(-2.0)), rel=1e-6)
     # numeric k_c and Γ_c are one number: k_c = N0/(σ v Γ_c)
     assert out["numeric"] == pytest.approx(0.56e-12 / (sigma_v * out["Gamma_c"]), rel=1e-3)
-    assert out["numeric"] == pytest.approx(2.15, rel=0.07)  # the paper's numeric value, 6 % above ours
+    assert out["numeric"] == pytest.approx(2.15, rel=0.07)  # the paper's numeric value, 7 % above ours
     # the NumPy reference's onset on the same 200σ line
     G = out["Gamma_c"]
     rlo, rhi = reference_gamma_c(0.5, 200.0, *bracket_around(G, CRITICAL_OFFSET_PCT))

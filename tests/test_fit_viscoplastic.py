@@ -52,13 +52,13 @@ def test_cli_fit_tau_flags(capsys):
 
 @pytest.mark.slow
 def test_velocity_series_with_finite_tau_fitted_back():
-    """Noise-free: every parameter and τ within 1 % (measured: see docs/sections/viscoplastic.md)."""
+    """Noise-free: every parameter and τ within 0.01 % (docs/sections/viscoplastic.md)."""
     series = fitting.read_series(DATA / "synthetic_viscoplastic_series_noisefree.csv")
     result = fitting.fit(series, tau="free")
     assert result.converged
     assert result.identifiable["indentation_tau_s"]
     for name, truth in TRUTH.items():
-        assert result.values[name] == pytest.approx(truth, rel=0.01), name
+        assert result.values[name] == pytest.approx(truth, rel=1e-4), name
     assert result.onset["respected"]
     out = result.to_json()
     json.dumps(out)
@@ -71,9 +71,16 @@ def test_noisy_series_truth_within_errors():
     series = fitting.read_series(DATA / "synthetic_viscoplastic_series.csv")
     result = fitting.fit(series, tau="free")
     assert result.identifiable["indentation_tau_s"]
+    # docs/sections/viscoplastic.md: the fitted values and errors to their three printed digits, every
+    # parameter within 2σ of the truth, χ²/dof 0.65
+    printed = {"N_nm_s": (81.2, 1.03), "N0_J_s": (4.98e-13, 7.93e-15), "k_N_m": (2.49, 0.0340),
+               "sigma_nm": (44.6, 0.631), "indentation_tau_s": (0.0784, 0.000944)}
     for name, truth in TRUTH.items():
-        assert abs(result.values[name] - truth) < 3.0 * result.errors[name], name
-    assert result.chi2 / result.dof < 2.0
+        value, err = printed[name]
+        assert float(f"{result.values[name]:.3g}") == pytest.approx(value, rel=1e-9), name
+        assert float(f"{result.errors[name]:.3g}") == pytest.approx(err, rel=1e-9), name
+        assert abs(result.values[name] - truth) < 2.0 * result.errors[name], name
+    assert round(result.chi2 / result.dof, 2) == 0.65
 
 
 @pytest.mark.slow
