@@ -61,7 +61,7 @@ def main(argv=None):
          "paper: ≈ 2.15, 1.57"),
     ]
     what = ("`rj.regime_bounds` per pile-up law and `rj.critical_value(..., 'k')` (what `rippljax regimes` and "
-            "`rippljax critical` run), float32, default SmoothTracker; Γ_c bracketed to 1e-4 on 400σ, Γ_b where "
+            "`rippljax critical` run), float32, default SmoothTracker; Γ_c bracketed to 2e-4 relative on 400σ, Γ_b where "
             "λ equals the trace width (|S| > 1 % of its peak), Γ_u by a power-law extrapolation of λ to an "
             "infinite line (Γ_b to two decimals: the ladder's interpolation, within 0.5 % of the NumPy reference's crossing). "
             "Measured by")

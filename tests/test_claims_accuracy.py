@@ -3,7 +3,7 @@
 Every error here is SIGNED: (JAX − reference) / reference must lie within MARGIN of the value the
 README states (README "Benchmarks / One line" table, docs/sections/accuracy.md). A claim of
 "−0.062 %" checked as |err| ≤ 0.07 % would pass a +0.12 % bias (the error would become +0.06 %);
-pinned at −0.062 % ± 0.0055 % it fails either sign of a bias above 0.006 %.
+pinned at its stated value ± 0.0015 % it fails either sign of a bias above 0.002 %.
 
 The reference is tests/reference_numpy.py at its converged resolution (ds σ/200, dx σ/50;
 session fixture ``converged_reference``), independent of the JAX code. Runs are deterministic
@@ -19,8 +19,9 @@ import reference_numpy as ref
 import rippljax as rj
 
 #: Allowed deviation from a stated signed error, in % (rounding of the stated figure to
-#: 0.001 % plus 0.005 % for float32 rounding on another CPU: 5e-5 relative).
-MARGIN = 0.0005 + 0.005
+#: 0.001 % plus 0.001 % for float32 rounding on another CPU: 1e-5 relative, ten times what
+#: float32 against float64 moves these lines).
+MARGIN = 0.0005 + 0.001
 
 FAST = rj.SmoothTracker(support_step=0.2, grid_step=0.4, newton_iterations=1)  # --accuracy fast
 PRECISE = rj.SmoothTracker(support_step=0.02, grid_step=0.04, newton_iterations=2)  # --accuracy precise

@@ -1,0 +1,48 @@
+"""The raster study's figure-2 table (docs/sections/raster.md, README "Scan programs"), pinned at its printed digits.
+
+Conditions of the paper's figure 2 (σ 50 nm, k 2 N/m, v 10 µm/s, N 95 nm/s, N0 0.56e-12 J/s,
+10 µm lines): one line of the 1-D model, and 250 lines 40 nm apart scanned raster and zigzag,
+measured by the image observables of the final image (rj.observe_image, the definitions
+`rippljax measure` uses). The same numbers are in docs/raster_study.json (docs/raster_study.py).
+Independent checks of the scan programs themselves (wide spacing = the 1-D line, mirror symmetry,
+the transverse weights) are in tests/test_scans.py.
+"""
+
+import numpy as np
+import pytest
+
+import rippljax as rj
+
+FIGURE_2 = dict(N_nm_s=95.0, N0_J_s=0.56e-12, k_N_m=2.0, v_um_s=10.0, sigma_nm=50.0, length_um=10.0)
+#: the table's rows: λ (nm), A (nm), ridge angle against the slow axis (°), adjacent-row correlation
+TABLE = {
+    "raster": ("222.7", "4.16", "28.6", "0.813"),
+    "zigzag": ("227.1", "5.30", "-0.1", "0.994"),
+}
+#: float32 room beyond the printed digits (another CPU's rounding)
+EXTRA = 2e-4
+
+
+def half_unit(text):
+    return 0.5 * 10.0 ** -(len(text.split(".")[1]) if "." in text else 0)
+
+
+def test_one_line_of_figure_2():
+    obs = rj.observables(rj.simulate(rj.make_scene(**FIGURE_2)))
+    assert abs(float(obs.wavelength_nm) - 222.4) <= 0.05 + 222.4 * EXTRA
+    assert abs(float(obs.amplitude_nm) - 0.975) <= 0.0005 + EXTRA
+    assert int(obs.n_slips) == 36
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("pattern", sorted(TABLE))
+def test_figure_2_raster_table_row(pattern):
+    image = rj.raster(rj.make_scene(**FIGURE_2), 250, 40.0, pattern=pattern)
+    o = rj.observe_image(np.asarray(image.height_nm, float), float(image.pixel_nm), float(image.spacing_nm))
+    got = (float(o.wavelength_nm), float(o.amplitude_nm), float(o.orientation_deg), float(o.adjacent_correlation))
+    for name, value, text in zip(("λ", "A", "orientation", "correlation"), got, TABLE[pattern]):
+        stated = float(text)
+        assert abs(value - stated) <= half_unit(text) + EXTRA * max(abs(stated), 1.0), (pattern, name, value, text)
+    # the README's reading of the row: the raster keeps the 1-D λ within 0.2 %, A ≈ 4× the single line's
+    if pattern == "raster":
+        assert got[0] == pytest.approx(222.4, rel=2e-3) and 4.0 < got[1] / 0.975 < 4.5
