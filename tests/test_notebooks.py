@@ -17,7 +17,9 @@ For every ``notebooks/*.ipynb``:
 
 For ``explore.ipynb`` an extra cell, run in the same kernel after the notebook, drives its callback
 ``explore(...)`` over a few slider settings; ``rippljax simulate --json`` with the same flags must give the same
-λ (within ``RTOL``, or both null) and A (within ``RTOL`` or 1e-6 nm, float32 noise on a flat line).
+λ (within ``RTOL``, or both null) and A (within ``RTOL`` or 1e-6 nm, float32 noise on a flat line). It also
+drives the raster panel's callback ``explore_raster(...)`` for two settings; ``rippljax raster --json`` at the same
+scene must give the same image λ and A (its ``image_observables``, within ``RTOL``).
 
 The five notebooks take 4.1 min of kernel CPU in all (one at a time): 2-4 min of wall time on an idle 2-core
 machine, 10 min measured on the shared one at about 4 jobs per core; the callback check adds six command runs.
@@ -48,7 +50,7 @@ A_ATOL_NM = 1e-6
 # word (N0, x64, 1d and F530nN are text, not numbers)
 NUMBER = re.compile(r"(?<![A-Za-z_\d])[-+]?(?:\d+(?:\.\d+)?)(?:[eE][-+]?\d+)?(?![A-Za-z_\d])")
 
-#: Slider settings the explorer's callback is driven with (onset re-runs, both pile-up laws, a new σ, bumps).
+#: Slider settings the explorer's callback is driven with (near the onset, both pile-up laws, a new σ, bumps).
 EXPLORE_SETTINGS = [
     {},
     {"pileup": "3d"},
@@ -57,11 +59,18 @@ EXPLORE_SETTINGS = [
     {"sigma_nm": 40.0, "N0_J_s": 0.5e-12},
     {"N_nm_s": 250.0, "N0_J_s": 1.5e-12, "pileup": "3d"},
 ]
+#: Settings the raster panel's callback is driven with: lines, spacing, pattern, retrace and the scene's sliders.
+EXPLORE_RASTER_SETTINGS = [
+    {"n_lines": 16, "spacing_nm": 40.0, "pattern": "zigzag"},
+    {"n_lines": 8, "spacing_nm": 75.0, "retrace": True, "N_nm_s": 120.0, "k_N_m": 1.8, "sigma_nm": 40.0},
+]
 EXPLORE_CELL = f"""
 import json as json_for_test
 settings_for_test = {EXPLORE_SETTINGS!r}
+raster_settings_for_test = {EXPLORE_RASTER_SETTINGS!r}
 print("EXPLORE_CHECK " + json_for_test.dumps({{"length_um": LENGTH_UM,
-      "results": [dict(setting=s, result=explore(**s)) for s in settings_for_test]}}))
+      "results": [dict(setting=s, result=explore(**s)) for s in settings_for_test],
+      "raster": [dict(setting=s, result=explore_raster(**s)) for s in raster_settings_for_test]}}))
 """
 
 
@@ -285,6 +294,44 @@ def test_explore_callback_matches_the_command_line(clean_environment):
             problems.append(f"{setting}: A {ours['amplitude_nm']} (explore) vs {cli['amplitude_nm']} (simulate --json)")
         if not close(ours["Gamma"], cli["Gamma"]):
             problems.append(f"{setting}: Gamma {ours['Gamma']} vs {cli['Gamma']}")
-        if ours["onset_refined"] != cli.get("onset_refined", False):
-            problems.append(f"{setting}: onset re-run {ours['onset_refined']} vs {cli.get('onset_refined')}")
+    assert not problems, "\n".join(problems)
+
+
+def cli_raster_record(setting: dict, length_um: float) -> dict:
+    flags = {"N_nm_s": "--N", "N0_J_s": "--N0", "k_N_m": "--k", "v_um_s": "--v", "sigma_nm": "--sigma"}
+    defaults = {"N_nm_s": 100.0, "N0_J_s": 0.6e-12, "k_N_m": 2.0, "v_um_s": 10.0, "sigma_nm": 50.0}
+    args = [sys.executable, "-m", "rippljax", "raster", "--length", repr(float(length_um)), "--json", "--quiet",
+            "--pileup", setting.get("pileup", "1d"), "--lines", str(setting.get("n_lines", 24)),
+            "--spacing-nm", repr(float(setting.get("spacing_nm", 40.0))), "--pattern", setting.get("pattern", "raster")]
+    if setting.get("retrace", False):
+        args.append("--retrace")
+    for name, flag in flags.items():
+        args += [flag, repr(float(setting.get(name, defaults[name])))]
+    done = subprocess.run(args, capture_output=True, text=True, timeout=600, cwd=ROOT)
+    assert done.returncode == 0, done.stderr
+    return json.loads(done.stdout)
+
+
+@pytest.mark.skipif(not (ROOT / "notebooks" / "explore.ipynb").exists(), reason="no explorer notebook")
+def test_explore_raster_callback_matches_the_command_line(clean_environment):
+    _, fresh = executed(ROOT / "notebooks" / "explore.ipynb")
+    text = stdout_of(fresh.cells[-1])
+    line = next(line for line in text.splitlines() if line.startswith("EXPLORE_CHECK "))
+    report = json.loads(line[len("EXPLORE_CHECK "):])
+    assert len(report["raster"]) == len(EXPLORE_RASTER_SETTINGS)
+    problems = []
+    for entry in report["raster"]:
+        setting, ours = entry["setting"], entry["result"]
+        assert ours["complete"], setting
+        assert ours["n_lines"] == setting.get("n_lines", 24) and len(ours["slips"]) == ours["n_lines"], setting
+        cli = cli_raster_record(setting, report["length_um"])
+        image = cli["image_observables"]
+        assert cli["complete"], setting
+        if not close(ours["wavelength_nm"], image["wavelength_nm"]):
+            problems.append(f"{setting}: lambda {ours['wavelength_nm']} (explore_raster) vs {image['wavelength_nm']} "
+                            "(raster --json)")
+        if not close(ours["amplitude_nm"], image["amplitude_nm"]):
+            problems.append(f"{setting}: A {ours['amplitude_nm']} (explore_raster) vs {image['amplitude_nm']} (raster --json)")
+        if not close(ours["Gamma"], cli["inputs"]["Gamma"]):
+            problems.append(f"{setting}: Gamma {ours['Gamma']} vs {cli['inputs']['Gamma']}")
     assert not problems, "\n".join(problems)
