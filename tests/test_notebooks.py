@@ -21,8 +21,9 @@ For ``explore.ipynb`` an extra cell, run in the same kernel after the notebook, 
 drives the raster panel's callback ``explore_raster(...)`` for two settings; ``rippljax raster --json`` at the same
 scene must give the same image λ and A (its ``image_observables``, within ``RTOL``).
 
-The five notebooks take 4.1 min of kernel CPU in all (one at a time): 2-4 min of wall time on an idle 2-core
-machine, 10 min measured on the shared one at about 4 jobs per core; the callback check adds six command runs.
+The five notebooks take 3.9 min of kernel CPU in all (one at a time): 2-4 min of wall time on an idle 2-core
+machine, 9 min measured on the shared one at a load of 10-12; the callback checks add six simulate and two raster
+command runs.
 """
 
 from __future__ import annotations
