@@ -1,20 +1,24 @@
 """The README's gradient table, pinned entry by entry: AD (jacfwd) against converged central FD.
 
-README "Gradients" and docs/sections/gradients.md: float64, figure 3(a) on the paper's 10 µm line
-(200σ, 43 slips), Γ set through N0, the default SmoothTracker (Δs σ/5, Δx σ/5, one Newton
-iteration); derivatives of smooth λ and A with respect to ln p; central FD with h = 1e-2, 3e-3,
-1e-3 in ln p, the table showing FD at 3e-3. Each stated entry is checked three ways:
+README "Gradients" and docs/sections/gradients.md show the table benchmarks/bench_gradients.py wrote
+to benchmarks/results/gradients.json (tests/test_readme_tables.py ties the documents to that file):
+float64, figure 3(a) on the paper's 10 µm line (200σ), Γ set through N0, the default SmoothTracker
+(Δs σ/5, Δx σ/5, one Newton iteration); derivatives of smooth λ and A with respect to ln p; central FD
+with h = 1e-2, 3e-3, 1e-3 in ln p, the table showing FD at 3e-3. Each stated entry is recomputed here
+and checked three ways:
 
 - AD and FD themselves to the digits the table prints (plus 1e-4 relative);
 - the signed AD/FD − 1 within the printed % ± (0.05 % rounding + MARGIN_PCT), so a bias of the
-  gradient of either sign larger than ≈ 0.1 % fails (a |err| ≤ 1.5 % check would pass +3 % at an
-  entry measured at −1.5 %);
+  gradient of either sign larger than ≈ 0.1 % fails;
 - the "FD spread (3 steps)" column: the largest |FD(h) − FD(3e-3)| / |FD(3e-3)| over λ, A and
   N0, k, v, σ, within its printed % ± the same.
 
 FD is the forward map only (no custom JVP, no tangent code), so it is independent of AD.
 Also here: ``vmap(jacfwd)`` over lanes with different Γ equals the per-lane jacfwd.
 """
+
+import json
+from pathlib import Path
 
 import jax
 import jax.numpy as jnp
@@ -30,24 +34,17 @@ LINE_UM = 10.0  # the paper's line: 200σ
 #: the FD quotient at h = 3e-3 is insensitive to last-digit rounding of the forward map)
 MARGIN_PCT = 0.03
 
-# README / gradients.md table: (AD, FD) and AD/FD − 1 in % per entry, and the FD spread in %.
-# Entries: (observable index 0 = λ, 1 = A; parameter name).
+RESULTS = json.loads((Path(__file__).resolve().parents[1] / "benchmarks" / "results" / "gradients.json").read_text())
+# the stated table: Γ -> ([(AD, FD, AD/FD − 1 in %) per entry], FD spread in %), as printed
 ENTRIES = (("λ", "N0_J_s"), ("A", "N0_J_s"), ("A", "v_um_s"), ("λ", "sigma_nm"), ("A", "sigma_nm"))
 TABLE = {
-    0.6: ([(132.90, 133.16, -0.2), (2.477, 2.477, +0.0), (-3.744, -3.744, +0.0), (98.72, 98.88, -0.2),
-           (-1.212, -1.213, -0.1)], 0.4),
-    0.75: ([(157.36, 157.52, -0.1), (1.099, 1.098, +0.0), (-2.729, -2.729, +0.0), (105.65, 105.73, -0.1),
-            (0.530, 0.530, +0.1)], 0.0),
-    0.9: ([(247.46, 247.86, -0.2), (0.481, 0.482, -0.3), (-2.255, -2.256, -0.1), (51.33, 51.33, +0.0),
-           (1.293, 1.293, +0.0)], 0.3),
-    1.0: ([(408.21, 408.83, -0.2), (0.170, 0.167, +1.5), (-1.977, -1.974, +0.1), (-76.71, -76.86, -0.2),
-           (1.639, 1.639, -0.0)], 0.5),
-    1.1: ([(814.92, 815.19, -0.0), (0.686, 0.688, -0.3), (-2.520, -2.521, -0.1), (-426.27, -426.30, -0.0),
-           (1.143, 1.143, +0.0)], 1.1),
+    row["Gamma"]: ([(float(e["ad_printed"]), float(e["fd_printed"]), float(e["err_printed_pct"])) for e in row["entries"]],
+                   float(row["fd_spread_printed_pct"]))
+    for row in RESULTS["data"]["rows"]
 }
-#: README/presets: "AD within 1.5 % of converged FD at the default (worst entry, dA/dlnN0 at Γ 1.0),
-#: 0.1 % at Γ 0.75"
-WORST_PCT = {None: 1.5, 0.75: 0.1}
+assert [(e["observable"], e["param"]) for e in RESULTS["data"]["rows"][0]["entries"]] == list(ENTRIES)
+#: README: AD within 1 % of converged FD at the default (the table's worst entry), 0.1 % at Γ 0.75
+WORST_PCT = {None: 1.0, 0.75: 0.1}
 
 
 def _line_observables(log_params):
