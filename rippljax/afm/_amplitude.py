@@ -12,9 +12,8 @@ over those pixels and a fitted vertex is not an extreme of noisy samples. The
 window is at least 3 pixels and at most ±λ/4 wide. The vertex c0 − c1²/(4c2)
 still carries a first-order noise bias Var(c1)/(4|c2|), which is removed with
 Var(c1) from the line's pixel noise (estimated from the upper half of its
-power spectrum, see ``pixel_noise_var``). Measured on the simulator's 3(a) and 3(c)
-lines (benchmarks/afm_accuracy.py): noise-free within 0.3 % of A at 20 and
-10 nm pixels.
+power spectrum, see ``pixel_noise_var``). Its accuracy on the simulator's
+lines is measured by benchmarks/afm_accuracy.py.
 
 Ridges are the local maxima of the smoothed line kept greedily from the
 highest, at least λ/2 apart, and at least half as high (above the line's

@@ -6,8 +6,8 @@ Per line (levelled, steady part = the central 60 % of the scanned extent):
   (``wavelength_nm``), with the autocorrelation's first maximum
   (``wavelength_acf_nm``) beside it and choosing which spectral peak is the
   fundamental (see :mod:`._wavelength`). The simulator's λ is the mean slip
-  spacing in the steady part; for ripples in steady state the two agree (the
-  tests: within 0.5 %).
+  spacing in the steady part; for ripples in steady state the two agree
+  (tests/test_afm.py).
 - A: half the mean ridge-to-trough corrugation, ridge by ridge, with fitted
   extrema (see :mod:`._amplitude`); ``amplitude_extreme_nm`` is half the
   highest ridge minus the lowest trough, the simulator's definition taken

@@ -125,10 +125,9 @@ def add_scene_flags(p):
     p.add_argument("--support-step", type=finite_float("--support-step"), default=None,
                    help="support step per time step (nm) [σ/5 smooth, σ/50 dynamic, σ/200 quasistatic]")
     p.add_argument("--accuracy", choices=["fast", "default", "precise"], default=None,
-                   help="resolution preset of the smooth tracker and the dynamic tip (worst error of λ and A "
-                        "measured over ripples, the onset and bumps: default Δs σ/5, Δx σ/5: 0.35 %%, 0.06 %% on "
-                        "figure 3(a), gradients to 1.5 %%; fast: grid σ/2.5, 0.5 %%, forward runs only; precise: "
-                        "Δs σ/50, Δx σ/25 in float64, 0.01 %%); --grid-step/--support-step override it")
+                   help="resolution preset of the smooth tracker and the dynamic tip: default Δs σ/5, Δx σ/5; "
+                        "fast: grid σ/2.5, for forward runs; precise: Δs σ/50, Δx σ/25 in float64 (their measured "
+                        "errors: the README's accuracy table); --grid-step/--support-step override it")
     p.add_argument("--x64", action="store_true", help="compute in float64")
 
 

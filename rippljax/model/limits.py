@@ -9,9 +9,9 @@ resolution; the 100 µm hard case with the exact tracker 400 000 steps; the
 regime bounds run 3000σ lines) and low enough that the largest accepted job
 still fits a laptop: about a minute for one line, ten minutes for a batch.
 
-Measured on this project's 2-core CPU: a line costs ≈ 15-70 ns per grid node
-of its deposit window per scan step (the exact tracker's 10 µm line, 40 000
-steps × 526 nodes: 0.3 s; the default's 1344 × 106: 9 ms).
+A line's cost is proportional to its steps times the grid nodes of its
+deposit window (``line_work``), which is what the bounds limit; what that costs
+in seconds on a 2-core CPU is in the README's benchmark tables.
 """
 
 from __future__ import annotations
