@@ -55,10 +55,19 @@ later lines pile up on it); ``deposit_nm`` each line's own 1-D profile H_m.
 Pixels are at the solver's grid spacing along x from the line's start, the
 heights sampled from Ŵ and Ŵ′ by the C¹ Hermite rule.
 
-Viscoplastic rate. With ``indentation_tau_s`` each stroke starts unexposed
-(``exposure="reset"``). ``exposure="carried"`` (the exposure field carried
-between strokes and spread across lines like the deposit) is the keyword for
-the viscoplastic rate's developer to fill; it raises NotImplementedError.
+Viscoplastic rate. With ``indentation_tau_s`` the exposure e(x) (∂e/∂t the
+tip's Gaussian, the rate scaled by exp(−e(x0)/τ)) is a choice. ``"reset"``
+(the default, as before): each stroke starts on fresh material. ``"carried"``:
+a stroke starts from the solver's exact e, e′ the stroke before on its line
+ended with (mirrored for a backward stroke: e → e reversed, e′ → −e′
+reversed), and a line's first stroke from the scene's ``initial_exposure``
+plus Σ_j w(m − j)·E_j, E_j line j's own exposure: the tip's 2-D Gaussian
+integrated over time spreads across lines exactly as the deposit (a ring of
+the recent lines' exposures beside the deposits'). The law has no recovery, so
+carried is its literal reading; reset models a material that recovers between
+strokes (figure 7's τ is the transient of a newly applied load) and keeps the
+results of the scan programs before the choice existed. Without τ both are the
+same program.
 
 Gradients flow to N, N0, k, v, the spacing Δy and h₀ (the strokes are
 checkpointed one by one: backprop stores the carry once per stroke and
@@ -84,7 +93,8 @@ from . import image_observables as imobs
 from .line_observables import Observables, observables
 from .model.limits import MAX_BATCH_NODES, MAX_BATCH_WORK, line_work
 from .model.scene import Scene, validate_scene
-from .simulation import Simulation, concrete_length_over_sigma, ended_short_message, initial_surface_on_grid, layout_for
+from .simulation import (Simulation, concrete_length_over_sigma, ended_short_message, initial_exposure_fields,
+                         initial_surface_on_grid, layout_for)
 from .solvers.base import AbstractTipSolver, Line
 from .solvers.field import Fields, grid_origin, grid_spacing, mirror, potential
 from .solvers.hermite import hermite
@@ -110,7 +120,9 @@ class Plan(NamedTuple):
     earlier lines a line feels; n_pixels: columns of the image; progress: report
     each stroke on stderr; checkpoint: checkpoint every stroke (backprop stores
     the carry once per stroke and recomputes the stroke; off only to measure
-    what it saves).
+    what it saves); carry_exposure: the viscoplastic exposure is carried between
+    strokes and across lines (``exposure="carried"`` with a τ; False without τ,
+    so a τ-less scene compiles the program it always did).
     """
 
     line: tuple
@@ -124,6 +136,7 @@ class Plan(NamedTuple):
     n_pixels: int
     progress: bool = False
     checkpoint: bool = True
+    carry_exposure: bool = False
 
     @property
     def n_strokes(self) -> int:
@@ -155,7 +168,9 @@ class Strokes(NamedTuple):
     complete: whether the stroke reached the line's end with every slip logged;
     lateral_force_nN, support_nm: per step, when the scene records the lateral
     force (F_L = kσ(s − ξ) in the stroke's own direction: positive against the
-    motion; the support's position along the image's x), else None.
+    motion; the support's position along the image's x), else None;
+    exposure_s: with a viscoplastic τ, the exposure e(x) (s) along the line after
+    the stroke on its own grid (with ``exposure="reset"`` the stroke's own), else None.
     """
 
     line: np.ndarray
@@ -167,6 +182,7 @@ class Strokes(NamedTuple):
     complete: jax.Array
     lateral_force_nN: jax.Array | None = None
     support_nm: jax.Array | None = None
+    exposure_s: jax.Array | None = None
 
 
 class RasterImage(NamedTuple):
@@ -214,7 +230,9 @@ class Passes(NamedTuple):
     pass_index: the pass of each stroke (0-based); backward: its direction;
     x_nm: the line's grid (as :attr:`rippljax.Simulation.x_nm`); profile_nm:
     the surface after each stroke; observables: each stroke's (λ, A, slips,
-    ...); landing_nm: its slips (nm from the line's start); complete.
+    ...); landing_nm: its slips (nm from the line's start); complete;
+    exposure_s: with a viscoplastic τ, the exposure e(x) (s) after each stroke
+    (:attr:`rippljax.Simulation.exposure_s`; the stroke's own unless carried), else None.
     """
 
     pass_index: np.ndarray
@@ -226,6 +244,7 @@ class Passes(NamedTuple):
     complete: jax.Array
     scene: Scene
     retrace: bool
+    exposure_s: jax.Array | None = None
 
     @property
     def wavelength_nm(self):
@@ -275,7 +294,8 @@ def _concrete_float(value, name):
 
 
 def plan_scan(scene: Scene, layout: Layout, n_lines, spacing_nm, *, pattern="raster", retrace=False, passes=1,
-              frames=1, offsets_nm=None, neighbours=None, progress=False, length_over_sigma=None):
+              frames=1, offsets_nm=None, neighbours=None, progress=False, length_over_sigma=None,
+              exposure="reset"):
     """The static :class:`Plan` of a scan program and the offsets as used (nm); ValueError naming a bad argument."""
     if isinstance(n_lines, bool) or not isinstance(n_lines, (int, np.integer)) or n_lines < 1:
         raise ValueError(f"n_lines: expected a whole number of lines >= 1, got {n_lines!r}")
@@ -284,6 +304,8 @@ def plan_scan(scene: Scene, layout: Layout, n_lines, spacing_nm, *, pattern="ras
             raise ValueError(f"{name}: expected a whole number >= 1, got {value!r}")
     if pattern not in PATTERNS:
         raise ValueError(f"pattern: expected one of {PATTERNS}, got {pattern!r}")
+    if not isinstance(exposure, str) or exposure not in EXPOSURES:
+        raise ValueError(f"exposure: expected one of {EXPOSURES}, got {exposure!r}")
     n_lines, passes, frames = int(n_lines), int(passes), int(frames)
     strokes_per_line = passes * (2 if retrace else 1)
     if n_lines * strokes_per_line * frames > MAX_STROKES:
@@ -326,7 +348,8 @@ def plan_scan(scene: Scene, layout: Layout, n_lines, spacing_nm, *, pattern="ras
             last.append(s == len(dirs) - 1)
             offset.append(nodes[m])
     plan = Plan(tuple(line), tuple(backward), tuple(first), tuple(last), tuple(offset), n_lines, frames, neighbours,
-                n_pixels, bool(progress))
+                n_pixels, bool(progress),
+                carry_exposure=exposure == "carried" and scene.indentation_tau_s is not None)
     return plan, used
 
 
@@ -374,8 +397,18 @@ def _embed(local: Fields, start, size: int) -> Fields:
                   lax.dynamic_update_slice_in_dim(zero, local.d2W, start, 0))
 
 
+def _mirror_exposure(fields: Fields) -> Fields:
+    """The exposure e, e′ mirrored about the line's centre: e → e reversed, e′ → −e′ reversed (exact)."""
+    return Fields(fields.dW[::-1], -fields.d2W[::-1])
+
+
 def _program(scene: Scene, solver: AbstractTipSolver, spacing_nm, layout: Layout, plan: Plan):
-    """The scan program (traced): per-stroke outputs and the deposits of every line, on the image's grid."""
+    """The scan program (traced): per-stroke outputs and the deposits of every line, on the image's grid.
+
+    With ``plan.carry_exposure`` the exposure e, e′ (units of σ/v) goes the deposit's way: a ring of the
+    recent lines' own exposures, the weighted sum under a line's first stroke, the stroke before's under
+    the next (mirrored for a backward stroke), and the lines' totals from frame to frame.
+    """
     dtype = jnp.result_type(float)
     G = layout.n_nodes
     Gi = G + plan.max_offset
@@ -384,6 +417,7 @@ def _program(scene: Scene, solver: AbstractTipSolver, spacing_nm, layout: Layout
     dx = grid_spacing(length, G)
     Gamma, alpha = jnp.asarray(scene.Gamma, dtype), jnp.asarray(scene.alpha, dtype)
     tau = None if scene.indentation_tau_s is None else jnp.asarray(scene.tau_over_transit, dtype)
+    carry_e = plan.carry_exposure
     record = scene.outputs.per_step
     w = _weights(jnp.asarray(spacing_nm, dtype), jnp.asarray(scene.sigma_nm, dtype), K, dtype)
     flat = scene.initial_surface is None
@@ -392,48 +426,81 @@ def _program(scene: Scene, solver: AbstractTipSolver, spacing_nm, layout: Layout
         F0 = Fields(jnp.zeros(Gi, dtype), jnp.zeros(Gi, dtype))
     else:  # h₀ on the image's grid (G + max offset nodes at the line's spacing)
         W0, F0 = initial_surface_on_grid(scene, length + plan.max_offset * dx, Gi)
+    E0 = None
+    if carry_e:  # the scene's initial exposure under every line (fresh material without one)
+        E0 = Fields(jnp.zeros(Gi, dtype), jnp.zeros(Gi, dtype)) if scene.initial_exposure is None else \
+            initial_exposure_fields(scene, length + plan.max_offset * dx, Gi)
     xs = (jnp.arange(plan.n_strokes), jnp.asarray(plan.line, jnp.int32), jnp.asarray(plan.backward),
           jnp.asarray(plan.first), jnp.asarray(plan.last), jnp.asarray(plan.node_offset, jnp.int32))
     total = plan.n_strokes * plan.frames
 
-    def stroke(prior, frame, carry, x):
-        ring, base_acc, current = carry
-        index, m, backward, first, last, k = x
-        if plan.progress:
-            jax.debug.callback(_report, frame * plan.n_strokes + index, total)
-        acc = Fields(jnp.zeros(Gi, dtype), jnp.zeros(Gi, dtype)) if prior is None else Fields(
+    def zeros_g(n):
+        return Fields(jnp.zeros(n, dtype), jnp.zeros(n, dtype))
+
+    def weighted(prior, ring, m):
+        """What the earlier frames (prior, all lines) and this frame's last K lines (ring) left along y_m."""
+        acc = zeros_g(Gi) if prior is None else Fields(
             lax.dynamic_index_in_dim(prior.dW, m, keepdims=False), lax.dynamic_index_in_dim(prior.d2W, m, keepdims=False))
         if K:
             acc = _add(acc, Fields(jnp.tensordot(w, ring.dW, 1), jnp.tensordot(w, ring.d2W, 1)))
-        if plan.one_stroke_per_line:
-            base_acc = acc
-        else:
-            base_acc = _select(first, acc, base_acc)
-        base = _add(_slice(F0, k, G), _slice(base_acc, k, G))
+        return acc
+
+    def push(ring, own, last, k):
+        if not K:
+            return ring
+        own = _embed(own, k, Gi)
+        pushed = Fields(jnp.concatenate([own.dW[None], ring.dW[:-1]]), jnp.concatenate([own.d2W[None], ring.d2W[:-1]]))
+        return pushed if plan.one_stroke_per_line else _select(last, pushed, ring)
+
+    def start_of(first, zero, base_acc, acc, current, k):
+        """The stroke's start on its line's grid: zero + the weighted others' at a line's first stroke, else current."""
+        base_acc = acc if plan.one_stroke_per_line else _select(first, acc, base_acc)
+        base = _add(_slice(zero, k, G), _slice(base_acc, k, G))
         start = base if plan.one_stroke_per_line else _select(first, base, current)
+        return base_acc, base, start
+
+    def stroke(prior, frame, carry, x):
+        (ring, base_acc, current), ecarry = carry
+        index, m, backward, first, last, k = x
+        if plan.progress:
+            jax.debug.callback(_report, frame * plan.n_strokes + index, total)
+        base_acc, base, start = start_of(first, F0, base_acc, weighted(prior and prior[0], ring, m), current, k)
         run = _select(backward, mirror(start), start) if plan.any_backward else start
-        line = Line(Gamma=Gamma, alpha=alpha, length=length, scene=scene, record=record, tau=tau, initial=run)
+        erun = None
+        if carry_e:
+            ering, ebase_acc, ecurrent = ecarry
+            ebase_acc, ebase, estart = start_of(first, E0, ebase_acc, weighted(prior and prior[1], ering, m),
+                                                ecurrent, k)
+            erun = _select(backward, _mirror_exposure(estart), estart) if plan.any_backward else estart
+        line = Line(Gamma=Gamma, alpha=alpha, length=length, scene=scene, record=record, tau=tau, initial=run,
+                    initial_exposure=erun)
         raw = integrate(solver, line, layout)
         out = _select(backward, mirror(raw.fields), raw.fields) if plan.any_backward else raw.fields
         deposit = _sub(out, base)  # the line's own deposit so far (all its strokes), on its grid
         change = _add(base_acc, _embed(deposit, k, Gi))  # what every stroke so far changed along y_m
         W_as = potential(change, dx) if flat else W0 + potential(change, dx)
         dW_as = change.dW + F0.dW
-        if K:
-            pushed = Fields(jnp.concatenate([_embed(deposit, k, Gi).dW[None], ring.dW[:-1]]),
-                            jnp.concatenate([_embed(deposit, k, Gi).d2W[None], ring.d2W[:-1]]))
-            ring = pushed if plan.one_stroke_per_line else _select(last, pushed, ring)
+        ring = push(ring, deposit, last, k)
         complete = (raw.support_end >= length * (1.0 - 1e-5)) & ~raw.slips.overflowed
         ys = {"deposit": deposit, "W": W_as, "dW": dW_as, "landing": raw.slips.landing, "count": raw.slips.count,
               "complete": complete}
+        if tau is not None:  # the exposure along the line after the stroke, on its grid (units of σ/v)
+            E = raw.exposure_fields
+            ys["exposure"] = _select(backward, _mirror_exposure(E), E).dW if plan.any_backward else E.dW
+        if carry_e:
+            eout = _select(backward, _mirror_exposure(raw.exposure_fields), raw.exposure_fields) \
+                if plan.any_backward else raw.exposure_fields
+            own = _sub(eout, ebase)  # the line's own exposure so far
+            ys["own_exposure"] = own
+            ecarry = (push(ering, own, last, k), ebase_acc, eout)
         if record:
             ys["tip"], ys["support"] = raw.records.tip, raw.records.support
-        return (ring, base_acc, out), ys
+        return ((ring, base_acc, out), ecarry), ys
 
     def frame_scan(prior, frame):
-        zero_g = Fields(jnp.zeros(Gi, dtype), jnp.zeros(Gi, dtype))
         ring = Fields(jnp.zeros((K, Gi), dtype), jnp.zeros((K, Gi), dtype))
-        carry = (ring, zero_g, Fields(jnp.zeros(G, dtype), jnp.zeros(G, dtype)))
+        carry = (ring, zeros_g(Gi), zeros_g(G))
+        carry = (carry, carry if carry_e else None)
         body = functools.partial(stroke, prior, frame)
         body = jax.checkpoint(body) if plan.checkpoint else body
         _, ys = lax.scan(body, carry, xs)
@@ -442,13 +509,15 @@ def _program(scene: Scene, solver: AbstractTipSolver, spacing_nm, layout: Layout
     last_stroke = np.flatnonzero(np.asarray(plan.last))  # the last stroke of each line, in line order
     offsets = jnp.asarray(plan.node_offset, jnp.int32)[last_stroke]
 
-    def line_deposits(ys):
-        d = ys["deposit"]
+    def line_totals(d):
         return jax.vmap(lambda a, b, k: _embed(Fields(a, b), k, Gi))(d.dW[last_stroke], d.d2W[last_stroke], offsets)
+
+    def line_deposits(ys):
+        return line_totals(ys["deposit"]), (line_totals(ys["own_exposure"]) if carry_e else None)
 
     if plan.frames == 1:
         ys = frame_scan(None, 0)
-        T = line_deposits(ys)
+        T, _ = line_deposits(ys)
         ys = jax.tree_util.tree_map(lambda a: a[None], ys)
     else:
         n = plan.n_lines
@@ -456,15 +525,19 @@ def _program(scene: Scene, solver: AbstractTipSolver, spacing_nm, layout: Layout
         d = (j[:, None] - j[None, :]).astype(dtype) * (spacing_nm / scene.sigma_nm)
         band = jnp.where(jnp.abs(j[:, None] - j[None, :]) <= K, jnp.exp(-0.5 * d * d), 0.0)
 
-        def frame(T, f):
-            prior = Fields(band @ T.dW, band @ T.d2W)
-            ys = frame_scan(prior, f)
-            return _add(T, line_deposits(ys)), ys
+        def spread(T):
+            return None if T is None else Fields(band @ T.dW, band @ T.d2W)
+
+        def frame(totals, f):
+            T, TE = totals
+            ys = frame_scan((spread(T), spread(TE)), f)
+            dT, dTE = line_deposits(ys)
+            return (_add(T, dT), None if TE is None else _add(TE, dTE)), ys
 
         frame = jax.checkpoint(frame) if plan.checkpoint else frame
 
         T0 = Fields(jnp.zeros((n, Gi), dtype), jnp.zeros((n, Gi), dtype))
-        T, ys = lax.scan(frame, T0, jnp.arange(plan.frames))
+        (T, _), ys = lax.scan(frame, (T0, T0 if carry_e else None), jnp.arange(plan.frames))
     return ys, T, W0, F0, dx, w
 
 
@@ -530,9 +603,12 @@ def _image(scene: Scene, solver: AbstractTipSolver, spacing_nm, layout: Layout, 
         support_lab = (jnp.where(back_all[:, None], length - s, s) + k_all[:, None] * dx) * sigma
         if scene.outputs.lateral_force:
             force = scene.force_scale_nN * (s - flat_ys["tip"])
+    exposure_s = None
+    if "exposure" in flat_ys:
+        exposure_s = flat_ys["exposure"] * (sigma / (scene.v_um_s * 1e3))
     return dict(height=height, as_scanned=as_scanned, deposit=deposit, x=jnp.arange(plan.n_pixels) * dx * sigma,
                 pixel=dx * sigma, x_line=xi * sigma, obs=obs, landing=landing_nm, profile=profile,
-                complete=flat_ys["complete"], force=force, support=support_lab)
+                complete=flat_ys["complete"], force=force, support=support_lab, exposure=exposure_s)
 
 
 def raster(scene: Scene, n_lines: int, spacing_nm, *, pattern: str = "raster", retrace: bool = False,
@@ -553,8 +629,12 @@ def raster(scene: Scene, n_lines: int, spacing_nm, *, pattern: str = "raster", r
         offsets_nm: each line's start along x (nm; e.g. random jitter), rounded to the grid.
         solver, layout: as for :func:`rippljax.simulate`.
         neighbours: K, the earlier lines a line feels (default ⌊6σ/Δy⌋; give it when Δy or σ is traced).
-        exposure: the viscoplastic exposure between strokes: ``"reset"`` (each stroke starts unexposed);
-            ``"carried"`` is reserved for the viscoplastic rate's developer (NotImplementedError).
+        exposure: the viscoplastic exposure between strokes (a scene with ``indentation_tau_s``):
+            ``"reset"`` (the default: every stroke starts on fresh material, the scene's
+            ``initial_exposure`` unused) or ``"carried"`` (a stroke starts from the exposure the stroke
+            before on its line ended with, mirrored for a backward one, and a line's first stroke from the
+            scene's ``initial_exposure`` plus Σ_j w(m − j)·E_j, the earlier lines' own exposures with the
+            deposit's transverse weights). Without τ both are the same program.
         progress: report each stroke on stderr.
         throw: raise when a stroke ended short (as :func:`rippljax.simulate`).
 
@@ -562,12 +642,8 @@ def raster(scene: Scene, n_lines: int, spacing_nm, *, pattern: str = "raster", r
         A :class:`RasterImage`; ``.observables()`` gives the image observables.
     """
     solver = SmoothTracker() if solver is None else solver
-    if exposure not in EXPOSURES:
+    if not isinstance(exposure, str) or exposure not in EXPOSURES:
         raise ValueError(f"exposure: expected one of {EXPOSURES}, got {exposure!r}")
-    if exposure == "carried":
-        raise NotImplementedError(
-            "exposure='carried': carrying the viscoplastic exposure (TrackerState.exposure) between strokes and "
-            "across lines is left for the viscoplastic rate's developer; use exposure='reset'")
     validate_scene(scene)
     solver.validate(scene)
     L = None
@@ -576,7 +652,7 @@ def raster(scene: Scene, n_lines: int, spacing_nm, *, pattern: str = "raster", r
         layout = layout_for(L, solver)
     plan, used = plan_scan(scene, layout, n_lines, spacing_nm, pattern=pattern, retrace=retrace, passes=passes,
                            frames=frames, offsets_nm=offsets_nm, neighbours=neighbours, progress=progress,
-                           length_over_sigma=L)
+                           length_over_sigma=L, exposure=exposure)
     out = _image(scene, solver, jnp.asarray(spacing_nm, jnp.result_type(float)), layout, plan)
     complete = jnp.all(out["complete"])
     if throw:
@@ -592,7 +668,7 @@ def raster(scene: Scene, n_lines: int, spacing_nm, *, pattern: str = "raster", r
         frame=np.repeat(np.arange(plan.frames), plan.n_strokes),
         backward=np.tile(np.asarray(plan.backward), plan.frames),
         observables=out["obs"], landing_nm=out["landing"], profile_nm=out["profile"], complete=out["complete"],
-        lateral_force_nN=out["force"], support_nm=out["support"],
+        lateral_force_nN=out["force"], support_nm=out["support"], exposure_s=out["exposure"],
     )
     return RasterImage(
         height_nm=out["height"], as_scanned_nm=out["as_scanned"], deposit_nm=out["deposit"], x_nm=out["x"] + used.min(),
@@ -609,7 +685,8 @@ def passes(scene: Scene, n_passes: int, *, retrace: bool = False, solver: Abstra
     Trace only (``retrace=False``: the tip returns lifted and ploughs +x again) or
     trace and retrace (each pass ploughs +x, then −x). The first stroke is
     :func:`rippljax.simulate` of the scene; a backward stroke over a flat surface
-    is the mirrored trace.
+    is the mirrored trace. ``exposure`` as for :func:`raster`: ``"carried"`` starts
+    each stroke from the exposure the last ended with (a viscoplastic scene only).
     """
     image = raster(scene, 1, 1.0, retrace=retrace, passes=n_passes, solver=solver, layout=layout,
                    exposure=exposure, throw=throw)
@@ -617,4 +694,4 @@ def passes(scene: Scene, n_passes: int, *, retrace: bool = False, solver: Abstra
     per_pass = 2 if retrace else 1
     return Passes(pass_index=np.arange(st.line.size) // per_pass, backward=st.backward, x_nm=image.x_line_nm,
                   profile_nm=st.profile_nm, observables=st.observables, landing_nm=st.landing_nm,
-                  complete=st.complete, scene=scene, retrace=bool(retrace))
+                  complete=st.complete, scene=scene, retrace=bool(retrace), exposure_s=st.exposure_s)

@@ -6,7 +6,12 @@ bit, the solver's fields are carried exactly, a backward stroke over a flat surf
 trace (fields bit for bit), trace/retrace over a profile is the mirror of retrace/trace over the
 mirrored profile; lines more than 6σ apart are the 1-D line bit for bit, 4σ apart within 1e-3; the
 image is Σ_j w(m − j)·H_j; frames of one line are its passes; offsets shift lines by whole pixels.
+The viscoplastic exposure: without τ carried is the reset program; carried, a pass starts from the
+solver's e, e′ of the pass before bit for bit, the next line from w·E; a second pass over fresh
+material is scaled by exp(−2√(π/2)σ/(vτ)); lines 10σ apart are reset bit for bit.
 """
+
+import math
 
 import jax
 import jax.numpy as jnp
@@ -15,7 +20,8 @@ import pytest
 
 import rippljax as rj
 from rippljax import scans, simulation
-from rippljax.model.scene import Surface
+from rippljax.model import groups
+from rippljax.model.scene import Exposure, Surface
 from rippljax.solvers import tracking
 from rippljax.solvers.base import Line
 from rippljax.solvers.field import potential
@@ -249,7 +255,7 @@ def test_start_offsets_shift_lines_by_whole_pixels():
     (dict(spacing_nm=-40.0), "spacing_nm"), (dict(spacing_nm=float("nan")), "spacing_nm"),
     (dict(pattern="spiral"), "pattern"), (dict(passes=0), "passes"), (dict(frames=0), "frames"),
     (dict(offsets_nm=[0.0]), "offsets_nm"), (dict(offsets_nm=[0.0, float("nan")]), "offsets_nm"),
-    (dict(exposure="kept"), "exposure"),
+    (dict(exposure="kept"), "exposure"), (dict(exposure="Carried"), "exposure"), (dict(exposure=None), "exposure"),
 ])
 def test_bad_arguments_name_themselves(kwargs, name):
     args = dict(n_lines=2, spacing_nm=40.0) | kwargs
@@ -257,9 +263,138 @@ def test_bad_arguments_name_themselves(kwargs, name):
         rj.raster(SCENE, args.pop("n_lines"), args.pop("spacing_nm"), **args)
 
 
-def test_carried_exposure_is_left_for_the_viscoplastic_rate():
-    with pytest.raises(NotImplementedError, match="exposure='carried'"):
-        rj.raster(SCENE, 2, 40.0, exposure="carried")
+# ------------------------------------------------------------------ the viscoplastic exposure, reset or carried
+#: figure 3(a) with vτ/σ = 20 (τ = 0.1 s): ripples, and a second pass that feels the first's exposure
+TAU_SCENE = SCENE.replace(indentation_tau_s=20.0 * 50.0 / 1e4)
+
+
+def test_without_tau_carried_is_the_reset_program():
+    # the plan (the compiled program's static key) is the same, and so is every number
+    kw = dict(pattern="zigzag", retrace=True, length_over_sigma=60.0)
+    carried, reset = (scans.plan_scan(SCENE, LAYOUT, 2, 40.0, exposure=e, **kw)[0] for e in ("carried", "reset"))
+    assert carried == reset and not carried.carry_exposure
+    assert scans.plan_scan(TAU_SCENE, LAYOUT, 2, 40.0, exposure="carried", **kw)[0].carry_exposure
+    a = rj.raster(SCENE, 2, 40.0, pattern="zigzag", retrace=True)
+    b = rj.raster(SCENE, 2, 40.0, pattern="zigzag", retrace=True, exposure="carried")
+    np.testing.assert_array_equal(np.asarray(b.height_nm), np.asarray(a.height_nm))
+    np.testing.assert_array_equal(np.asarray(b.strokes.landing_nm), np.asarray(a.strokes.landing_nm))
+    assert a.strokes.exposure_s is None and b.strokes.exposure_s is None
+
+
+def test_carried_second_pass_starts_from_the_first_pass_exposure():
+    p = rj.passes(TAU_SCENE, 2, exposure="carried")
+    single = rj.simulate(TAU_SCENE)
+    np.testing.assert_array_equal(np.asarray(p.profile_nm[0]), np.asarray(single.height_nm))
+    np.testing.assert_allclose(np.asarray(p.exposure_s[0]), np.asarray(single.exposure_s), rtol=1e-6, atol=0)
+
+    # pass 2 is the solver started from pass 1's Ŵ′, Ŵ″ and e, e′ exactly as it left them: bit for bit
+    @jax.jit
+    def two_lines(scene):
+        line = simulation.line_of(scene, LAYOUT)
+        first = integrate(SOLVER, line, LAYOUT)
+        second = integrate(SOLVER, Line(line.Gamma, line.alpha, line.length, scene, False, line.tau, first.fields,
+                                        first.exposure_fields), LAYOUT)
+        dx = simulation.grid_spacing(line.length, LAYOUT.n_nodes)
+        return scene.height_scale_nm * potential(second.fields, dx), second.exposure
+
+    h2, e2 = two_lines(TAU_SCENE)
+    np.testing.assert_array_equal(np.asarray(p.profile_nm[1]), np.asarray(h2))
+    np.testing.assert_allclose(np.asarray(p.exposure_s[1]) * 1e4 / 50.0, np.asarray(e2), rtol=1e-6, atol=0)
+
+    # rj.simulate from pass 1's heights and exposure_s (Scene.initial_surface, initial_exposure): the same
+    # line but for the slopes re-derived by finite differences (0.5 % for the surface alone, see
+    # test_passes_carry_the_solvers_fields_exactly); measured A 1.75624 against 1.75722 nm (−0.06 %),
+    # λ 216.608 against 216.597 nm (+0.005 %), e(x) 1.4e-4 s off at most (0.34 % of its 0.0406 s peak)
+    x, h1, e1 = np.asarray(p.x_nm), np.asarray(p.profile_nm[0]), np.asarray(p.exposure_s[0])
+    again = rj.simulate(TAU_SCENE.replace(initial_surface=Surface(jnp.asarray(x), jnp.asarray(h1)),
+                                          initial_exposure=Exposure(jnp.asarray(x), jnp.asarray(e1))))
+    o, ref = rj.observables(again), p.observables
+    assert float(o.amplitude_nm) == pytest.approx(float(ref.amplitude_nm[1]), rel=5e-3)
+    assert float(o.wavelength_nm) == pytest.approx(float(ref.wavelength_nm[1]), rel=1e-3)
+    np.testing.assert_allclose(np.asarray(again.exposure_s), np.asarray(p.exposure_s[1]),
+                               atol=1e-2 * np.asarray(p.exposure_s[1]).max())
+    # and the carried exposure matters: reset's second pass ploughs deeper
+    reset = rj.passes(TAU_SCENE, 2)
+    assert float(reset.amplitude_nm[1]) > float(ref.amplitude_nm[1])
+
+
+def _sliding_scene(tau_over_transit):
+    # as tests/test_viscoplastic.py: below the 3D onset the tip slides, the groove is flat
+    sigma, v = 50.0, 10.0
+    return rj.make_scene(sigma_nm=sigma, N_nm_s=100.0, v_um_s=v, k_N_m=2.0,
+                         N0_J_s=groups.n0_for_gamma(0.3, 2.0, sigma, v), pileup="3d", length_um=5.0,
+                         indentation_tau_s=tau_over_transit * sigma / (v * 1e3))
+
+
+@pytest.mark.parametrize("retrace", [False, True])
+def test_carried_second_pass_over_fresh_material_closed_form(retrace):
+    """A tip sliding at v over fresh material leaves a uniform exposure √(2π)σ/v in the steady part; the next
+    pass's own exposure at the tip is √(π/2)σ/v as before, so its rate, and its groove, are scaled by
+    exp(−2√(π/2)σ/(vτ)) (the third stroke's by exp(−4√(π/2)σ/(vτ))); reset scales nothing."""
+    tau = 3.0  # vτ/σ: second-pass factor exp(−2√(π/2)/3) = 0.4336
+    factor = math.exp(-2.0 * math.sqrt(math.pi / 2.0) / tau)
+    with jax.enable_x64(True):
+        p = rj.passes(_sliding_scene(tau), 2, retrace=retrace, exposure="carried")
+        x, h = np.asarray(p.x_nm), np.asarray(p.profile_nm)
+        steady = (x > 1000.0) & (x < 4000.0)
+        depth = -h[:, steady].mean(axis=1)
+        assert np.all(np.asarray(p.n_slips) == 0)
+        # measured: 0.4336377 against 0.4336391 (−3.1e-6) trace only and with a retrace; third stroke
+        # 0.18804 against 0.18804
+        assert (depth[1] - depth[0]) / depth[0] == pytest.approx(factor, rel=2e-5)
+        assert np.ptp(h[1, steady]) < 1e-4 * depth[1]
+        if retrace:
+            assert (depth[2] - depth[1]) / depth[0] == pytest.approx(factor ** 2, rel=5e-5)
+            # the retrace's exposure is the mirror of the trace's where the tip slid steadily: the line's total
+            # after trace and retrace is symmetric about its centre
+            e = np.asarray(p.exposure_s[1])
+            np.testing.assert_allclose(e[steady], e[::-1][steady], rtol=1e-4)
+        else:
+            reset = rj.passes(_sliding_scene(tau), 2, retrace=retrace)
+            d = -np.asarray(reset.profile_nm)[:, steady].mean(axis=1)
+            assert (d[1] - d[0]) / d[0] == pytest.approx(1.0, rel=1e-6)  # measured 1 + 3.5e-8
+
+
+def test_carried_exposure_of_lines_far_apart_is_reset():
+    # 10σ apart: no line reaches another (K = 0), the exposure's weights too, so carried is reset bit for bit
+    a = rj.raster(TAU_SCENE, 3, 10 * 50.0)
+    b = rj.raster(TAU_SCENE, 3, 10 * 50.0, exposure="carried")
+    assert b.strokes.exposure_s is not None
+    np.testing.assert_array_equal(np.asarray(b.height_nm), np.asarray(a.height_nm))
+    np.testing.assert_array_equal(np.asarray(b.strokes.exposure_s), np.asarray(a.strokes.exposure_s))
+
+
+def test_carried_exposure_reaches_the_next_line_with_the_deposits_weight():
+    # Δy = σ: line 1 starts from w·(line 0's fields) and w·(line 0's e, e′), w = exp(−1/2)
+    img = rj.raster(TAU_SCENE, 2, 50.0, exposure="carried")
+    w = math.exp(-0.5)
+
+    @jax.jit
+    def two_lines(scene):
+        line = simulation.line_of(scene, LAYOUT)
+        first = integrate(SOLVER, line, LAYOUT)
+        scale = lambda f: type(f)(w * f.dW, w * f.d2W)  # noqa: E731
+        second = integrate(SOLVER, Line(line.Gamma, line.alpha, line.length, scene, False, line.tau,
+                                        scale(first.fields), scale(first.exposure_fields)), LAYOUT)
+        dx = simulation.grid_spacing(line.length, LAYOUT.n_nodes)
+        return scene.height_scale_nm * potential(second.fields, dx), second.exposure
+
+    h2, e2 = two_lines(TAU_SCENE)
+    scale = np.abs(np.asarray(h2)).max()
+    np.testing.assert_allclose(np.asarray(img.strokes.profile_nm[1]), np.asarray(h2), atol=1e-5 * scale)
+    np.testing.assert_allclose(np.asarray(img.strokes.exposure_s[1]) * 1e4 / 50.0, np.asarray(e2),
+                               atol=1e-5 * np.asarray(e2).max())
+    reset = rj.raster(TAU_SCENE, 2, 50.0)
+    assert float(reset.strokes.observables.amplitude_nm[1]) > float(img.strokes.observables.amplitude_nm[1])
+
+
+def test_carried_frames_of_one_line_are_its_carried_passes():
+    a = rj.passes(TAU_SCENE, 2, exposure="carried")
+    b = rj.raster(TAU_SCENE, 1, 40.0, frames=2, exposure="carried")
+    scale = np.abs(np.asarray(a.profile_nm)).max()
+    np.testing.assert_allclose(np.asarray(b.strokes.profile_nm), np.asarray(a.profile_nm), atol=1e-5 * scale)
+    np.testing.assert_allclose(np.asarray(b.strokes.exposure_s), np.asarray(a.exposure_s),
+                               atol=1e-5 * np.asarray(a.exposure_s).max())
 
 
 def test_a_traced_spacing_needs_its_neighbours():

@@ -34,7 +34,10 @@ class LineResult(NamedTuple):
     exposure: with a viscoplastic rate, the exposure e on the grid (units of
     σ/v), else None;
     fields: the solver's Ŵ′, Ŵ″ after the last step (what a further pass over the
-    line starts from, exactly; Ŵ is rebuilt from them with W = 0 at the left end).
+    line starts from, exactly; Ŵ is rebuilt from them with W = 0 at the left end);
+    exposure_fields: with a viscoplastic rate, the exposure e and its slope e′ as the
+    solver holds them (what a scan program that carries the exposure starts the next
+    stroke from, exactly), else None.
     """
 
     xi: jax.Array
@@ -44,6 +47,7 @@ class LineResult(NamedTuple):
     support_end: jax.Array
     exposure: jax.Array | None = None
     fields: Fields | None = None
+    exposure_fields: Fields | None = None
 
 
 def integrate(solver: AbstractTipSolver, line: Line, layout: Layout) -> LineResult:
@@ -66,12 +70,14 @@ def integrate(solver: AbstractTipSolver, line: Line, layout: Layout) -> LineResu
     dx = grid_spacing(line.length, layout.n_nodes)
     xi = grid_origin(dtype) + jnp.arange(layout.n_nodes) * dx
     final = solver.fields(state)
+    E = solver.exposure(state)
     return LineResult(
         xi=xi,
         W_hat=potential(final, dx),
         slips=solver.slips(state),
         records=records,
         support_end=solver.support(line, layout, state),
-        exposure=None if (E := solver.exposure(state)) is None else E.dW,
+        exposure=None if E is None else E.dW,
         fields=final,
+        exposure_fields=E,
     )
