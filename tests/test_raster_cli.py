@@ -106,6 +106,8 @@ def test_scan_over_a_given_profile(tmp_path, capsys):
     (["--sigma", "0"], "--sigma"),
     (["--lines", "3", "--lines", "4"], "--lines"),
     (["--gwy", "image.txt"], "--gwy"),
+    (["--exposure", "kept"], "--exposure"),
+    (["--tau", "0.1", "--exposure", "Carried"], "--exposure"),
 ])
 def test_bad_input_exits_2_with_one_line(args, flag, capsys, tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
@@ -133,3 +135,15 @@ def test_existing_output_needs_force(written, capsys):
     _, gwy, _, _ = written
     assert main(["raster", *SMALL, "--gwy", str(gwy)]) == 2
     assert "--force" in capsys.readouterr().err
+
+
+def test_carried_exposure_flag(capsys):
+    # --exposure carried is rj.raster(..., exposure="carried"); the inputs record it
+    tau = 20.0 * 50.0 / 1e4
+    assert main(["raster", "--lines", "2", "--spacing-nm", "50", "--length", "3", "--tau", str(tau),
+                 "--exposure", "carried", "--json", "--quiet"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["inputs"]["exposure"] == "carried"
+    image = rj.raster(rj.figure_3("a", length_um=3.0, indentation_tau_s=tau), 2, 50.0, exposure="carried")
+    assert out["strokes"]["amplitude_nm"] == pytest.approx(
+        np.asarray(image.strokes.observables.amplitude_nm, float).tolist(), rel=1e-5)

@@ -24,7 +24,8 @@ from .common import (FLAGS, InputError, add_scene_flags, check_distinct_outputs,
 
 #: the library's argument names as this command's flags
 RASTER_FLAGS = FLAGS | {"n_lines": "--lines", "spacing_nm": "--spacing-nm", "passes": "--passes", "frames": "--frames",
-                        "offsets_nm": "--jitter-nm", "pattern": "--pattern", "initial_surface": "--initial-profile"}
+                        "offsets_nm": "--jitter-nm", "pattern": "--pattern", "initial_surface": "--initial-profile",
+                        "exposure": "--exposure"}
 #: progress on stderr for images of more strokes than this (unless --quiet)
 PROGRESS_STROKES = 32
 
@@ -48,6 +49,10 @@ def add_parser(sub):
     p.add_argument("--jitter-nm", type=finite_float("--jitter-nm"), default=0.0, metavar="NM",
                    help="random start offset of each line, uniform in +-NM (rounded to the grid) [0]")
     p.add_argument("--seed", type=int_flag("--seed"), default=0, help="seed of --jitter-nm [0]")
+    p.add_argument("--exposure", default="reset", metavar="reset|carried",
+                   help="with --tau, the viscoplastic exposure between strokes and lines: reset (every stroke on "
+                        "fresh material) or carried (from what the earlier strokes and lines left, spread across "
+                        "lines like the deposit) [reset]")
     p.add_argument("--initial-profile", metavar="FILE", default=None,
                    help="start from this height profile h0(x) under every line (x_nm,height_nm text, or any "
                         "topography file of one line)")
@@ -135,10 +140,10 @@ def run(args) -> int:
         validate_scene(scene)
         scans.plan_scan(scene, layout, args.lines, args.spacing_nm, pattern=args.pattern, retrace=args.retrace,
                         passes=args.passes, frames=args.frames, offsets_nm=offsets,
-                        length_over_sigma=float(scene.length_over_sigma))
+                        length_over_sigma=float(scene.length_over_sigma), exposure=args.exposure)
         image = scans.raster(scene, args.lines, args.spacing_nm, pattern=args.pattern, retrace=args.retrace,
                              passes=args.passes, frames=args.frames, offsets_nm=offsets, solver=solver,
-                             layout=layout, progress=progress)
+                             layout=layout, exposure=args.exposure, progress=progress)
         jax.block_until_ready(image.height_nm)
     except ValueError as error:
         raise InputError(flag_message(error, RASTER_FLAGS)) from None
@@ -213,5 +218,5 @@ def _result(args, scene, image, heights, which, pixel_nm, grid_nm, step_nm) -> d
                    "support_step_nm": step_nm, "x64": bool(args.x64), "lines": args.lines,
                    "pattern": args.pattern, "retrace": bool(args.retrace), "passes": args.passes,
                    "frames": args.frames, "jitter_nm": args.jitter_nm, "seed": args.seed,
-                   "initial_profile": args.initial_profile, "image": args.image},
+                   "initial_profile": args.initial_profile, "image": args.image, "exposure": args.exposure},
     }
