@@ -80,7 +80,7 @@ def concrete_length_over_sigma(scene: Scene) -> float:
 
 
 def layout_for(length_over_sigma: float, solver: AbstractTipSolver | None = None, *, where: str = "length_um",
-               nodes_where: str | None = None, steps_where: str | None = None) -> Layout:
+               nodes_where: str | None = None, steps_where: str | None = None, names: dict | None = None) -> Layout:
     """The static array sizes of a line of ``length_over_sigma`` with ``solver`` (default :class:`SmoothTracker`).
 
     Fix them when the line length or σ is traced (``jax.grad`` with respect to
@@ -88,11 +88,14 @@ def layout_for(length_over_sigma: float, solver: AbstractTipSolver | None = None
     Raises ValueError, naming ``where`` (or ``nodes_where``/``steps_where`` for
     too many grid nodes or steps), when the line exceeds the resource bounds of
     :mod:`rippljax.model.limits`: checked before anything is allocated or compiled.
+    ``names`` renames the line and the steps in the message's advice (a command
+    passes its flags).
     """
     solver = SmoothTracker() if solver is None else solver
-    L = check_line(length_over_sigma, solver, where=where, nodes_where=nodes_where, steps_where=steps_where)
+    L = check_line(length_over_sigma, solver, where=where, nodes_where=nodes_where, steps_where=steps_where,
+                   names=names)
     layout = solver.layout(L)
-    check_layout(layout, where=where, nodes_where=nodes_where, steps_where=steps_where)
+    check_layout(layout, where=where, nodes_where=nodes_where, steps_where=steps_where, names=names)
     return layout
 
 

@@ -220,9 +220,10 @@ def reference_at_gamma_b(bounds):
 
 
 #: measured: at the package's Γ_b the reference's λ is short of one trace width by (%), and the
-#: reference's own crossing lies above the package's Γ_b (1D 1.2031, 3D 1.4127)
-LAMBDA_AT_GAMMA_B_PCT = {"1d": -0.965, "3d": -0.542}
-GAMMA_B_OFFSET_PCT = {"1d": -0.340, "3d": -0.212}
+#: reference's own crossing lies above the package's Γ_b (by 0.39 % and 0.37 %: the results table's
+#: "within 0.5 % of the NumPy reference's crossing", Γ_b printed to two decimals)
+LAMBDA_AT_GAMMA_B_PCT = {"1d": -1.115, "3d": -0.947}
+GAMMA_B_OFFSET_PCT = {"1d": -0.393, "3d": -0.372}
 
 
 @pytest.mark.parametrize("law", LAWS)

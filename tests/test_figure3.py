@@ -47,9 +47,9 @@ def test_smooth_against_quasistatic(N0):
 #: up to 0.17 % off converged on bumps), measured, per Γ and tracker; pinned to ±0.005 %. (Against
 #: the converged reference, at the README's precision: tests/test_claims_accuracy.py.)
 REFERENCE_ERRORS_PCT = {
-    0.6: {"smooth": (-0.0501, +0.0628, +0.0575), "quasistatic": (+0.0003, +0.0180, -0.0001)},
-    0.9: {"smooth": (-0.0459, +0.0413, +0.0527), "quasistatic": (+0.0130, +0.0001, -0.0227)},
-    1.5: {"smooth": (-0.1582, -0.1945, -0.2362), "quasistatic": (+0.1774, +0.1765, +0.1779)},
+    0.6: {"smooth": (+0.0152, +0.0458, +0.0385), "quasistatic": (+0.0003, +0.0180, -0.0001)},
+    0.9: {"smooth": (+0.0131, +0.0018, -0.0131), "quasistatic": (+0.0130, +0.0001, -0.0227)},
+    1.5: {"smooth": (+0.1840, +0.1833, +0.1921), "quasistatic": (+0.1774, +0.1765, +0.1779)},
 }
 
 
@@ -72,16 +72,18 @@ def test_sliding_lag_and_flat_surface(support_step):
     # Below onset the tip slides at the steady lag Γ(1 - 2α e⁻²) and leaves a flat surface (α = 1/2).
     # One step of Δs deposits at the tip's mean position over it (the midpoint rule), so the field at
     # the tip sums the kernel's slope at (k - ½)Δs behind it: by Euler-Maclaurin that exceeds the
-    # integral 1 - 2αe⁻² by Δs²·S''(0)/24 (S''(0) = 1 + 6αe⁻²): +0.27 % at the default Δs = 0.2σ.
+    # integral 1 - 2αe⁻² by Δs²·S''(0)/24 (S''(0) = 1 + 6αe⁻²), +0.27 % at Δs = 0.2σ. The tracker
+    # spreads each deposit over the ride's variance Δs²/12, which adds -Δs²·S''(0)/24 to the same sum:
+    # the two cancel at order Δs², and the lag is the integral's to O(Δs⁴).
     scene = rj.figure_3("b", trajectory=True)
     sim = rj.simulate(scene, rj.SmoothTracker(support_step=support_step, grid_step=support_step))
     lag = (np.asarray(sim.support_nm) - np.asarray(sim.tip_nm)) / 50.0
     middle = lag[len(lag) // 2]
     integral = 1 - np.exp(-2.0)
     midpoint = integral + support_step**2 * rj.kernel_curvature_at_centre(0.5) / 24
-    assert middle == pytest.approx(0.06 * midpoint, rel=3e-4)
-    if support_step > 0.1:  # the midpoint term is resolved, not hidden in the tolerance
-        assert abs(middle / (0.06 * integral) - 1) > 1e-3
+    assert middle == pytest.approx(0.06 * integral, rel=4e-4)  # measured +2.8e-4 at Δs 0.2σ
+    if support_step > 0.1:  # the midpoint term alone (+2.7e-3) is resolved, not hidden in the tolerance
+        assert abs(middle / (0.06 * midpoint) - 1) > 1e-3
     obs = rj.observables(sim)
     assert float(obs.amplitude_nm) < 1e-4
 

@@ -33,7 +33,7 @@ def run(capsys, *argv):
     (["u_F=1e-15", "u_F_J_s_per_nN=2e-15"], ("u_F=1e-15", "u_F_J_s_per_nN=2e-15")),
 ])
 def test_a_parameter_fixed_twice_exits_2_naming_both(capsys, monkeypatch, fixes, named):
-    monkeypatch.setattr(fitting.fit_series, "run_method", lambda *a, **k: pytest.fail("computed"))
+    monkeypatch.setattr(fitting.master_fit, "run_method", lambda *a, **k: pytest.fail("computed"))
     argv = [LOAD_NOISEFREE, "--quiet"] + [x for f in fixes for x in ("--fix", f)]
     code, out, err = run(capsys, *argv)
     assert code == 2 and out == "" and err.count("\n") == 1, err

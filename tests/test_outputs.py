@@ -38,6 +38,12 @@ def test_trajectory_and_force_are_consistent():
     sim = rj.simulate(scene)
     force = 2.0 * 50.0 * (np.asarray(sim.support_nm) - np.asarray(sim.tip_nm)) / 50.0  # k σ (s - ξ), nN
     np.testing.assert_allclose(np.asarray(sim.lateral_force_nN), force, rtol=1e-4, atol=2e-2)  # float32 positions near 10 µm
-    # stick-slip: the force rises during sticks and drops at each slip
-    drops = np.sum(np.diff(np.asarray(sim.lateral_force_nN)) < -20.0)
-    assert drops == int(rj.observables(sim).n_slips)
+    # stick-slip: the force rises during sticks and drops where the tip jumps forward
+    drops = np.diff(np.asarray(sim.lateral_force_nN)) < -20.0
+    jumps = np.diff(np.asarray(sim.tip_nm)) / 50.0
+    np.testing.assert_array_equal(drops, jumps > 0.3)
+    # a slip is a jump of more than 1σ from the fold (rippljax.solvers.slips.MIN_SLIP); the records hold the
+    # tip at step ends, at most one ride (≤ 0.3σ) behind the fold: a jump of over 1.3σ between records is a
+    # slip, one of under 1σ is not
+    n = int(rj.observables(sim).n_slips)
+    assert np.sum(jumps > 1.3) <= n <= np.sum(jumps > 1.0) and n >= 40

@@ -327,10 +327,15 @@ def scene_and_solver(args, *, record=False):
         solver.validate(scene)
         layout = layout_checked(args.length * 1e3 / sigma, solver, where="--length",
                                 nodes_where="--grid-step" if args.grid_step is not None else "--length",
-                                steps_where="--support-step" if args.support_step is not None else "--length")
+                                steps_where="--support-step" if args.support_step is not None else "--length",
+                                names=FLAG_NAMES)
     except ValueError as error:
         raise InputError(flag_message(error)) from None
     return scene, solver, layout, grid_nm, step_nm
+
+
+#: the flags that set the line and its steps, named in the limits' advice
+FLAG_NAMES = {"length": "--length", "grid_step": "--grid-step", "support_step": "--support-step"}
 
 
 def fix_argument(text):

@@ -45,24 +45,32 @@ MAX_ABS_HEIGHT_NM = 1e9
 PIXEL_NM_RANGE = (1e-6, 1e9)
 
 
+#: How the limits' messages call the line and its steps (the library's names; a command passes its flags).
+STEP_NAMES = {"length": "line", "grid_step": "grid step", "support_step": "support step"}
+
+
 def check_layout(layout, *, where: str = "length_um", nodes_where: str | None = None,
-                 steps_where: str | None = None) -> None:
+                 steps_where: str | None = None, names: dict | None = None) -> None:
     """ValueError when one line of this :class:`rippljax.Layout` exceeds the bounds.
 
     The message starts with the parameter to change: ``nodes_where`` for too many
     grid nodes, ``steps_where`` for too many steps (both default ``where``).
+    names: how the message calls the line and the two steps (``{"length":
+    ..., "grid_step": ..., "support_step": ...}``, e.g. a command's flags).
     """
+    names = STEP_NAMES | (names or {})
     nodes_where, steps_where = nodes_where or where, steps_where or where
     if layout.n_nodes > MAX_NODES:
         raise ValueError(f"{nodes_where}: the line needs {layout.n_nodes} grid nodes (limit {MAX_NODES}); "
-                         "use a shorter line or a coarser grid step")
+                         f"use a shorter {names['length']} or a coarser {names['grid_step']}")
     if layout.n_steps > MAX_STEPS:
         raise ValueError(f"{steps_where}: the line needs {layout.n_steps} scan steps (limit {MAX_STEPS}); "
-                         "use a shorter line or a coarser support step")
+                         f"use a shorter {names['length']} or a coarser {names['support_step']}")
     work = line_work(layout)
     if work > MAX_LINE_WORK:
         raise ValueError(f"{where}: the line needs {layout.n_steps} steps x {layout.n_window} window nodes = "
-                         f"{work:.3g} node-steps (limit {MAX_LINE_WORK:.3g}); use a shorter line or coarser steps")
+                         f"{work:.3g} node-steps (limit {MAX_LINE_WORK:.3g}); use a shorter {names['length']} or a "
+                         f"coarser {names['grid_step']} or {names['support_step']}")
 
 
 def line_work(layout) -> int:
@@ -70,11 +78,12 @@ def line_work(layout) -> int:
 
 
 def check_line(length_over_sigma: float, solver, *, where: str = "length_um", nodes_where: str | None = None,
-               steps_where: str | None = None) -> float:
+               steps_where: str | None = None, names: dict | None = None) -> float:
     """The line's length (σ) and the solver's steps checked before they become array sizes (finite, not absurd).
 
     Returns L/σ as a float; the layout itself is checked by :func:`check_layout`.
     """
+    names = STEP_NAMES | (names or {})
     L = float(length_over_sigma)
     if not math.isfinite(L) or L <= 0:
         raise ValueError(f"{where}: the line length must be a positive finite number of σ, got L/σ = {L:g}")
@@ -87,7 +96,7 @@ def check_line(length_over_sigma: float, solver, *, where: str = "length_um", no
             length = "" if named == where else f" ({where})"
             raise ValueError(f"{named}: a line of {L:.4g}σ{length} at a {name.replace('_', ' ')} of {step:.3g}σ "
                              f"needs {L / step:.3g} {'steps' if name == 'support_step' else 'grid nodes'} "
-                             f"(limit {limit}); use a shorter line or a coarser {name.replace('_', ' ')}")
+                             f"(limit {limit}); use a shorter {names['length']} or a coarser {names[name]}")
     return L
 
 
