@@ -92,17 +92,22 @@ def fold_ahead(Pw, Qw, xa, dx, tip, idx):
     n = Pw.shape[0]
     t_tip = (tip - xa) / dx
     q0, q1 = 1.0 + Qw[:-1], 1.0 + Qw[1:]
-    D = (Pw[:-1] - Pw[1:]) / dx
-    A = 6.0 * D + 3.0 * (Qw[:-1] + Qw[1:])
-    B = -6.0 * D - 4.0 * Qw[:-1] - 2.0 * Qw[1:]
+    A, B = _cell_quadratic(Pw[:-1], Pw[1:], Qw[:-1], Qw[1:], dx)
     cell = idx[:-1].astype(Pw.dtype)
     up = A > 0
-    t_min = -B / jnp.where(up, 2.0 * A, 1.0)
+    # where φ' is convex, the vertex of the quadratic (else 2: none in the cell); one user
+    # of the division (the select), so that it fuses into the reduction below
+    t_min = jnp.where(up, -B / jnp.where(up, 2.0 * A, 1.0), 2.0)
     dip = up & (t_min > 0) & (t_min < 1) & (q0 - B * B / jnp.where(up, 4.0 * A, 1.0) <= 0.0)
     mask = ((q1 <= 0.0) & (cell + 1.0 > jnp.floor(t_tip))) | (dip & (cell + t_min > t_tip))
-    found = jnp.any(mask)
-    c = jnp.argmax(mask)
-    a_c, b_c, q_c = A[c], B[c], q0[c]
+    # the first cell of the mask by one reduction that the window-wide terms fuse into
+    # (any + argmax kept A, B, t_min and the mask in memory: 8 thunks, now 1); the
+    # chosen cell's coefficients are recomputed from its two nodes by the same formula
+    c, found = first_true(mask)
+    P0, P1 = lax.dynamic_slice(Pw, (c,), (2,))
+    Q0, Q1 = lax.dynamic_slice(Qw, (c,), (2,))
+    a_c, b_c = _cell_quadratic(P0, P1, Q0, Q1, dx)
+    q_c = 1.0 + Q0
     # the first zero of φ' in the cell, 2C/(−B + √(B² − 4AC)) (the node case included)
     den = -b_c + jnp.sqrt(jnp.maximum(b_c * b_c - 4.0 * a_c * q_c, 0.0))
     t = jnp.where((q_c > 0) & (den > 0), 2.0 * q_c / jnp.where(den > 0, den, 1.0), 0.0)
@@ -111,6 +116,29 @@ def fold_ahead(Pw, Qw, xa, dx, tip, idx):
     x = polish_fold(Pw, Qw, xa, dx, x, jnp.maximum(left, tip), left + dx)
     end = xa + (n - 1) * dx
     return found, lax.stop_gradient(jnp.where(found, x, end))
+
+
+def _cell_quadratic(P0, P1, Q0, Q1, dx):
+    """φ' of the Hermite interpolant on the cell [node 0, node 1] as A t² + B t + (1 + Q0), t in [0, 1]: (A, B)."""
+    D6 = 6.0 * ((P0 - P1) / dx)
+    # -(6D), the same number as (-6)·D, so that the division has one user (XLA fuses
+    # a division only into a single consumer; with two the window's D was kept in memory)
+    return D6 + 3.0 * (Q0 + Q1), -D6 - 4.0 * Q0 - 2.0 * Q1
+
+
+def first_true(mask):
+    """(index of the first True of ``mask``, whether there is one); index 0 if none, as argmax gives.
+
+    One min-reduction of the selected indices, into whose first kernel the mask's
+    computation fuses: ``any`` + ``argmax`` were two reductions (each a reduce-window
+    and a reduce on XLA:CPU) of a mask kept in memory. (Laid out in rows of 32, the
+    reduction was one kernel, but XLA:CPU ran the fused mask's arithmetic scalar in
+    it: 1 ms slower on figure 3(a).)
+    """
+    n = mask.shape[0]
+    first = jnp.min(jnp.where(mask, lax.iota(jnp.int32, n), n))
+    found = first < n
+    return jnp.where(found, first, 0), found
 
 
 @jax.custom_jvp
