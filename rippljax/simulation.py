@@ -16,9 +16,10 @@ import jax
 import jax.numpy as jnp
 
 from .model import groups
+from .model.limits import check_layout, check_line
 from .model.scene import Scene, validate_scene
 from .solvers.base import AbstractTipSolver, Line
-from .solvers.field import Fields, grid_origin, grid_spacing
+from .solvers.field import Fields, grid_origin, grid_spacing, potential
 from .solvers.integrate import integrate
 from .solvers.layout import MIN_FOLD_SPACING, Layout
 from .solvers.slips import SlipLog
@@ -36,6 +37,9 @@ class Simulation(eqx.Module):
             :func:`rippljax.observables`.
         tip_nm, support_nm, time_s, lateral_force_nN: per-step records, ``None``
             unless the scene's outputs ask for them.
+        exposure_s: with a viscoplastic τ, the exposure e(x) (s) on the grid
+            after the line (what a scan program carries to the next pass as
+            :class:`rippljax.model.scene.Exposure`); None without τ.
         complete: whether the support reached the line's end and every slip was
             logged (the scan and the slip log are sized for the densest slips a
             line can have; a line beyond that ends short, and its observables would
@@ -51,6 +55,7 @@ class Simulation(eqx.Module):
     time_s: jax.Array | None = None
     lateral_force_nN: jax.Array | None = None
     complete: jax.Array | bool = True
+    exposure_s: jax.Array | None = None
 
 
 #: Shortest line (σ): its steady part, the middle 60 %, then spans 3σ (75 grid nodes).
@@ -74,13 +79,21 @@ def concrete_length_over_sigma(scene: Scene) -> float:
     return value
 
 
-def layout_for(length_over_sigma: float, solver: AbstractTipSolver | None = None) -> Layout:
+def layout_for(length_over_sigma: float, solver: AbstractTipSolver | None = None, *, where: str = "length_um",
+               nodes_where: str | None = None, steps_where: str | None = None) -> Layout:
     """The static array sizes of a line of ``length_over_sigma`` with ``solver`` (default :class:`SmoothTracker`).
 
     Fix them when the line length or σ is traced (``jax.grad`` with respect to
     σ, a ``vmap`` over lengths): pass the result as ``simulate(..., layout=...)``.
+    Raises ValueError, naming ``where`` (or ``nodes_where``/``steps_where`` for
+    too many grid nodes or steps), when the line exceeds the resource bounds of
+    :mod:`rippljax.model.limits`: checked before anything is allocated or compiled.
     """
-    return (SmoothTracker() if solver is None else solver).layout(length_over_sigma)
+    solver = SmoothTracker() if solver is None else solver
+    L = check_line(length_over_sigma, solver, where=where, nodes_where=nodes_where, steps_where=steps_where)
+    layout = solver.layout(L)
+    check_layout(layout, where=where, nodes_where=nodes_where, steps_where=steps_where)
+    return layout
 
 
 def ended_short_message(what: str) -> str:
@@ -112,9 +125,9 @@ def simulate(scene: Scene, solver: AbstractTipSolver | None = None, *, layout: L
     """
     solver = SmoothTracker() if solver is None else solver
     validate_scene(scene)
-    solver.validate()
+    solver.validate(scene)
     if layout is None:
-        layout = solver.layout(concrete_length_over_sigma(scene))
+        layout = layout_for(concrete_length_over_sigma(scene), solver)
     sim = _simulate(scene, solver, layout)
     if throw:
         try:
@@ -134,8 +147,27 @@ def line_of(scene: Scene, layout: Layout) -> Line:
     initial = None
     if scene.initial_surface is not None:
         initial = initial_fields(scene, length, layout.n_nodes)
+    exposure = None
+    if scene.initial_exposure is not None and tau is not None:
+        exposure = initial_exposure_fields(scene, length, layout.n_nodes)
     return Line(Gamma=jnp.asarray(scene.Gamma, dtype), alpha=jnp.asarray(scene.alpha, dtype), length=length,
-                scene=scene, record=scene.outputs.per_step, tau=tau, initial=initial)
+                scene=scene, record=scene.outputs.per_step, tau=tau, initial=initial, initial_exposure=exposure)
+
+
+def _on_grid(x_nm, values, scene, length, n_nodes: int):
+    """A profile interpolated linearly to the solver's nodes (held at its end values beyond the given x)."""
+    dtype = length.dtype
+    dx = grid_spacing(length, n_nodes)
+    xi = grid_origin(dtype) + jnp.arange(n_nodes) * dx
+    return jnp.interp(xi * scene.sigma_nm, jnp.asarray(x_nm, dtype), jnp.asarray(values, dtype)), dx
+
+
+def initial_exposure_fields(scene: Scene, length, n_nodes: int) -> Fields:
+    """e and e′ of the scene's initial exposure on the solver's grid, e in units of σ/v (e·v/σ from seconds)."""
+    exposure = scene.initial_exposure
+    e_s, dx = _on_grid(exposure.x_nm, exposure.time_s, scene, length, n_nodes)
+    e = e_s * (scene.v_um_s * 1e3 / scene.sigma_nm)
+    return Fields(e, jnp.gradient(e, dx))
 
 
 def initial_fields(scene: Scene, length, n_nodes: int) -> Fields:
@@ -144,6 +176,11 @@ def initial_fields(scene: Scene, length, n_nodes: int) -> Fields:
     The heights are interpolated linearly to the grid's nodes (held at their end
     values beyond the given x), the two derivatives taken by central differences.
     """
+    return initial_surface_on_grid(scene, length, n_nodes)[1]
+
+
+def initial_surface_on_grid(scene: Scene, length, n_nodes: int) -> tuple[jax.Array, Fields]:
+    """Ŵ of the scene's initial surface at the grid's nodes, and its :func:`initial_fields`."""
     dtype = length.dtype
     dx = grid_spacing(length, n_nodes)
     xi = grid_origin(dtype) + jnp.arange(n_nodes) * dx
@@ -151,7 +188,24 @@ def initial_fields(scene: Scene, length, n_nodes: int) -> Fields:
     h = jnp.interp(xi * scene.sigma_nm, jnp.asarray(surface.x_nm, dtype), jnp.asarray(surface.height_nm, dtype))
     W = h / scene.height_scale_nm
     dW = jnp.gradient(W, dx)
-    return Fields(dW, jnp.gradient(dW, dx))
+    return W, Fields(dW, jnp.gradient(dW, dx))
+
+
+def heights_from_fields(scene: Scene, fields: Fields, length, n_nodes: int) -> jax.Array:
+    """h (nm) at the grid's nodes of a surface the solver holds as ``fields``.
+
+    Without an initial surface, Ŵ is the Hermite integral of the fields from the
+    untouched left end (Ŵ = 0 there). With one, h is the initial surface as
+    interpolated (exactly, not the integral of its finite-difference slopes,
+    which would drop its height at the left end) plus the integral of what the
+    scan changed.
+    """
+    dx = grid_spacing(length, n_nodes)
+    if scene.initial_surface is None:
+        return scene.height_scale_nm * potential(fields, dx)
+    W0, start = initial_surface_on_grid(scene, length, n_nodes)
+    change = Fields(fields.dW - start.dW, fields.d2W - start.d2W)
+    return scene.height_scale_nm * (W0 + potential(change, dx))
 
 
 @functools.partial(jax.jit, static_argnames=("layout",))
@@ -168,14 +222,17 @@ def _simulate(scene: Scene, solver: AbstractTipSolver, layout: Layout) -> Simula
         if scene.outputs.lateral_force:
             force = scene.force_scale_nN * (support - tip)
     complete = (raw.support_end >= scene.length_over_sigma * (1.0 - 1e-5)) & ~raw.slips.overflowed
+    exposure_s = None if raw.exposure is None else raw.exposure * (sigma / (scene.v_um_s * 1e3))
     return Simulation(
         scene=scene,
         x_nm=raw.xi * sigma,
-        height_nm=scene.height_scale_nm * raw.W_hat,
+        height_nm=scene.height_scale_nm * raw.W_hat if scene.initial_surface is None else heights_from_fields(
+            scene, raw.fields, jnp.asarray(scene.length_over_sigma, raw.xi.dtype), layout.n_nodes),
         slips=raw.slips,
         tip_nm=tip_nm,
         support_nm=support_nm,
         time_s=time_s,
         lateral_force_nN=force,
         complete=complete,
+        exposure_s=exposure_s,
     )

@@ -17,7 +17,7 @@ import numpy as np
 from .batch import run_lines
 from .line_observables import Observables
 from .model import groups
-from .model.scene import Scene
+from .model.scene import Scene, validate_scene
 
 #: The model's parameters (Scene field names, units in the names): a sweep may vary them.
 SWEEPABLE = ("N_nm_s", "N0_J_s", "k_N_m", "v_um_s", "sigma_nm")
@@ -70,13 +70,11 @@ def point_parameters(scene: Scene, axes: Mapping[str, Sequence[float]], *, scale
     params["length_um"] = np.full(shape, float(scene.length_um))
     params.update(grid)
     if scale_N0_with_N and "N_nm_s" in grid and "N0_J_s" not in grid:
+        if float(scene.N_nm_s) <= 0:
+            raise ValueError("N_nm_s: must be positive to keep N0/N fixed while N varies")
         params["N0_J_s"] = grid["N_nm_s"] * (float(scene.N0_J_s) / float(scene.N_nm_s))
-    for name in ("k_N_m", "v_um_s", "sigma_nm") + ((TAU,) if TAU in params else ()):
-        if np.any(params[name] <= 0):
-            raise ValueError(f"{name}: must be positive at every sweep point")
-    for name in ("N_nm_s", "N0_J_s"):
-        if np.any(params[name] < 0):
-            raise ValueError(f"{name}: must not be negative at any sweep point")
+    # every point is a scene: the scene's own checks, on the whole grid at once
+    validate_scene(scene.replace(**{name: params[name] for name in (*names, "length_um")}))
     return params
 
 

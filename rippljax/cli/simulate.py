@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import json
 import statistics
 import time
 
@@ -12,10 +11,10 @@ import numpy as np
 import rippljax as rj
 
 from ..plotting import plot_line
-from ..regimes import THRESHOLD_TRACKER
+from ..model.limits import MAX_REPEAT
 from ..simulation import ended_short_message
-from .common import (MAX_NODES, InputError, add_scene_flags, check_output_path, observables_record, scene_and_solver,
-                     steps_set_by_hand)
+from .common import (InputError, add_scene_flags, check_distinct_outputs, check_output_path, int_flag, json_text,
+                     observables_record, scene_and_solver, tau_inputs, write_outputs)
 
 
 def add_parser(sub):
@@ -24,7 +23,8 @@ def add_parser(sub):
     sim.add_argument("--json", action="store_true", help="print the observables as one JSON object")
     sim.add_argument("--plot", metavar="FILE.png", help="write a figure 3-style plot")
     sim.add_argument("--csv", metavar="FILE", help="write the profile x_nm,height_nm")
-    sim.add_argument("--repeat", type=int, default=0, metavar="R", help="run R more times and report timings")
+    sim.add_argument("--repeat", type=int_flag("--repeat"), default=0, metavar="R",
+                     help=f"run R more times and report timings (0 to {MAX_REPEAT})")
     sim.add_argument("--force", action="store_true", help="overwrite existing --plot/--csv files")
 
 
@@ -40,13 +40,6 @@ def _run_settings(args, scene, grid_nm, step_nm) -> dict:
     } | ({"damping_N_s_m": args.damping, "mass_kg": args.mass} if args.solver == "dynamic" else {})
 
 
-#: The default step puts the onset of slips 1.4 % high in Γ (docs/sections/accuracy.md).
-#: A default-resolution line that ends without ripples with Γ in this band around the
-#: analytic criterion 1/S''(0) (which Γ_c lies below: 0.78 of it in 1D, 0.94 in 3D) is
-#: run again with the critical-value tracker (Δs 0.05σ, onset within 0.1 %).
-ONSET_BAND = (0.6, 1.1)
-
-
 def _line_program(solver, layout):
     """One line and its observables, as one jitted program (the completeness check comes after)."""
 
@@ -57,24 +50,12 @@ def _line_program(solver, layout):
     return jax.jit(line)
 
 
-def _onset_refinement(args, scene):
-    """What ``simulate`` needs to re-run a line near the onset of slips, or None (resolution set by hand)."""
-    if steps_set_by_hand(args) or args.accuracy not in (None, "default"):
-        return None
-    layout = rj.layout_for(scene.length_over_sigma, THRESHOLD_TRACKER)
-    if layout.n_nodes > MAX_NODES:
-        return None
-    criterion = 1.0 / rj.kernel_curvature_at_centre(float(scene.alpha))  # the criterion Γ = 1/S''(0)
-    sigma = float(scene.sigma_nm)
-    return {"line": _line_program(THRESHOLD_TRACKER, layout), "band": (ONSET_BAND[0] * criterion, ONSET_BAND[1] * criterion),
-            "grid_nm": THRESHOLD_TRACKER.grid_step * sigma, "step_nm": THRESHOLD_TRACKER.support_step * sigma}
-
-
 def _simulate_command(args):
-    if args.repeat < 0:
-        raise InputError(f"--repeat: must be >= 0, got {args.repeat}")
+    if not 0 <= args.repeat <= MAX_REPEAT:
+        raise InputError(f"--repeat: must be 0 to {MAX_REPEAT}, got {args.repeat}")
     check_output_path("--plot", args.plot, args.force)
-    check_output_path("--csv", args.csv, args.force)
+    check_output_path("--csv", args.csv, args.force, figure=False)
+    check_distinct_outputs(("--csv", args.csv), ("--plot", args.plot))
     if args.x64:
         jax.config.update("jax_enable_x64", True)
     scene, solver, layout, grid_nm, step_nm = scene_and_solver(args, record=args.plot is not None)
@@ -86,44 +67,46 @@ def _simulate_command(args):
         jax.block_until_ready(obs)
         return sim, obs
 
-    refine = _onset_refinement(args, scene)
-
-    def run_refined():
-        """The line, and again at the onset tracker's step if it ended without ripples near the onset."""
-        sim, obs = run()
-        if refine is not None and not bool(obs.rippled) and refine["band"][0] <= float(obs.Gamma) <= refine["band"][1]:
-            sim, obs = refine["line"](scene)
-            jax.block_until_ready(obs)
-            return sim, obs, True
-        return sim, obs, False
-
     t0 = time.perf_counter()
-    sim, obs, refined = run_refined()
+    try:
+        sim, obs = run()
+    except Exception as error:  # noqa: BLE001 - diffrax's step budget, raised from inside the compiled line
+        if "maximum number of solver steps" not in str(error):
+            raise
+        remedy = ("a larger --damping" if args.mass is None else "a larger --mass, a smaller --damping")
+        raise InputError(f"--damping/--mass: the dynamic tip's ODE needed more than {solver.max_ode_steps} steps in "
+                         f"a support step (too stiff here: the pit's curvature grows with Γ); use {remedy} or a "
+                         "smaller --support-step") from None
     first = time.perf_counter() - t0
     if not bool(sim.complete):
         raise InputError(f"--length: {ended_short_message(f'the {args.length:g} µm line')}")
     warm = []
     for _ in range(args.repeat):
         t0 = time.perf_counter()
-        run_refined()
+        run()
         warm.append(time.perf_counter() - t0)
 
     inputs = {"N_nm_s": args.N, "N0_J_s": args.N0, "k_N_m": args.k, "v_um_s": args.v, "sigma_nm": args.sigma}
-    if refined:
-        grid_nm, step_nm = refine["grid_nm"], refine["step_nm"]
+    inputs |= tau_inputs(scene)
     result = observables_record(obs, inputs | _run_settings(args, scene, grid_nm, step_nm))
-    if refine is not None:
-        result["onset_refined"] = refined
     rippled = result["rippled"]
     if args.repeat:
         result["timing"] = {"first_s": first, "warm_median_s": statistics.median(warm), "repeats": args.repeat}
-    if args.csv:
-        data = np.column_stack([np.asarray(sim.x_nm, float), np.asarray(sim.height_nm, float)])
-        np.savetxt(args.csv, data, delimiter=",", header="x_nm,height_nm", comments="", fmt="%.9g")
-    if args.plot:
-        plot_line(sim, obs, args.plot)
+    for key in ("amplitude_nm", "max_height_nm", "Gamma"):
+        if result[key] is None:
+            raise InputError(f"--N/--N0/--k/--v/--sigma: the line's {key} came out non-finite at these inputs; "
+                             "nothing was written")
+    data = np.column_stack([np.asarray(sim.x_nm, float), np.asarray(sim.height_nm, float)])
+    if args.csv and not np.all(np.isfinite(data)):
+        raise InputError("--csv: the profile holds non-finite values at these inputs; nothing was written")
+
+    def write_csv(path):
+        np.savetxt(path, data, delimiter=",", header="x_nm,height_nm", comments="", fmt="%.9g")
+
+    # computed first, written last: both files or neither, each through a temporary file
+    write_outputs([("--csv", args.csv, write_csv), ("--plot", args.plot, lambda path: plot_line(sim, obs, path))])
     if args.json:
-        print(json.dumps(result))
+        print(json_text(result))
     else:
         lam = f"{result['wavelength_nm']:.2f} nm" if rippled else "none (no ripples)"
         print(f"Gamma = {result['Gamma']:.4f}  wavelength = {lam}  amplitude = {result['amplitude_nm']:.4f} nm  "

@@ -50,6 +50,21 @@ class Surface(eqx.Module):
     height_nm: jax.Array
 
 
+class Exposure(eqx.Module):
+    """The viscoplastic exposure e(x) (s) a line starts from: x_nm increasing (nm from the line's start), time_s.
+
+    e is the time-integral of exp(−(x − x0)²/(2σ²)) over the passes so far (DESIGN.md
+    section 8): seconds of tip contact, weighted by the distance from the tip. A
+    scan program that carries the exposure between passes gives each line the
+    earlier lines' exposure here (read off :attr:`rippljax.Simulation.exposure_s`,
+    weighted like the heights); None is fresh material (docs/sections/viscoplastic.md).
+    Interpolated to the solver's grid as the initial surface is; both arrays are leaves.
+    """
+
+    x_nm: jax.Array
+    time_s: jax.Array
+
+
 class Scene(eqx.Module):
     """One scan line in the paper's units.
 
@@ -66,6 +81,8 @@ class Scene(eqx.Module):
             constant rate. Present, it is a leaf like the others.
         initial_surface: the :class:`Surface` the line starts from, or None for
             a flat one.
+        initial_exposure: with τ, the :class:`Exposure` the line starts from (an
+            earlier pass's), or None for fresh material.
         pileup, outputs: static: the pile-up law's name and the per-step records kept.
 
     What is None costs nothing: a scene without τ or an initial surface
@@ -81,6 +98,7 @@ class Scene(eqx.Module):
     alpha: float
     indentation_tau_s: float | None = None
     initial_surface: Surface | None = None
+    initial_exposure: Exposure | None = None
     pileup: str = eqx.field(static=True, default="1d")
     outputs: Outputs = eqx.field(static=True, default=Outputs())
 
@@ -146,6 +164,7 @@ def make_scene(
     lateral_force: bool = False,
     indentation_tau_s=None,
     initial_surface=None,
+    initial_exposure=None,
 ) -> Scene:
     """Build a scene; defaults are the paper's figure 3(a).
 
@@ -153,13 +172,17 @@ def make_scene(
     "custom"; passing ``alpha`` alone selects "custom". ``indentation_tau_s``:
     τ (s) of the viscoplastic rate, None for the paper's model.
     ``initial_surface``: a :class:`Surface`, or a pair (x_nm, height_nm), the
-    line starts from; None for a flat surface.
+    line starts from; None for a flat surface. ``initial_exposure``: with τ, an
+    :class:`Exposure`, or a pair (x_nm, time_s), the line starts from; None for fresh material.
     """
     if alpha is not None and pileup == "1d":
         pileup = "custom"
     if initial_surface is not None and not isinstance(initial_surface, Surface):
         x_nm, height_nm = initial_surface
         initial_surface = Surface(jnp.asarray(x_nm), jnp.asarray(height_nm))
+    if initial_exposure is not None and not isinstance(initial_exposure, Exposure):
+        x_nm, time_s = initial_exposure
+        initial_exposure = Exposure(jnp.asarray(x_nm), jnp.asarray(time_s))
     return Scene(
         sigma_nm=sigma_nm,
         N_nm_s=N_nm_s,
@@ -170,6 +193,7 @@ def make_scene(
         alpha=_alpha_for(pileup, alpha),
         indentation_tau_s=indentation_tau_s,
         initial_surface=initial_surface,
+        initial_exposure=initial_exposure,
         pileup=pileup,
         outputs=Outputs(trajectory=trajectory, lateral_force=lateral_force),
     )
@@ -191,11 +215,43 @@ def figure_3(panel: str = "a", **overrides) -> Scene:
     return make_scene(**params)
 
 
+#: Accepted range of each parameter, in its unit (far outside any AFM experiment; inside,
+#: every quantity the solver forms stays well within float32: σ 5-500 nm, v 0.1-100 µm/s,
+#: k 0.05-50 N/m and N to 1e4 nm/s are tested). Outside them float32 under- or overflows
+#: and observables come out NaN or wrong (σ = 1e-20 nm: NaN amplitude; N = 1e-30 nm/s: a
+#: smooth amplitude of 1e-15 nm where 1e-32 was due).
+PARAMETER_RANGES = {
+    "sigma_nm": (1e-2, 1e6),
+    "k_N_m": (1e-6, 1e6),
+    "v_um_s": (1e-6, 1e6),
+    "N_nm_s": (0.0, 1e9),
+    "N0_J_s": (0.0, 1.0),
+}
+#: Γ = N0/(kσv) up to this (Γ above ≈ 2 is permanent stick; tested to 1e30 in float32).
+MAX_GAMMA = 1e12
+#: The height scale Nσ/v (nm) of a line with N > 0: heights are this times W/Γ = O(1).
+HEIGHT_SCALE_NM = (1e-9, 1e9)
+#: The pile-up factor α: 1/2 (1D) conserves volume, eq. (4) gives 0.198 (3D).
+ALPHA_RANGE = (0.0, 1.0)
+#: The viscoplastic τ (s), and vτ/σ (τ over the transit time σ/v): far outside any
+#: experiment (figure 7: 5 s; vτ/σ 1e-2 to 1e4 in docs/sections/viscoplastic.md) and
+#: inside float32 (vτ/σ = 1e-300 read as 0 would divide by zero).
+TAU_RANGE_S = (1e-9, 1e9)
+TAU_OVER_TRANSIT_RANGE = (1e-6, 1e12)
+
+
 def validate_scene(scene: Scene) -> None:
     """Raise ValueError naming the first parameter that is not physical.
 
-    Checks the concrete values only: a value traced by ``jit``, ``vmap`` or
-    ``grad`` is skipped here (``rippljax.simulate`` checks those inside the program).
+    Finite, positive (σ, k, v, length) or non-negative (N, N0), inside
+    :data:`PARAMETER_RANGES`, Γ at most :data:`MAX_GAMMA`, the height scale
+    Nσ/v inside :data:`HEIGHT_SCALE_NM`, α in [0, 1); τ positive, an initial
+    surface finite on increasing x. The line's size (L/σ at the solver's steps)
+    is checked by the solver's layout. A field may be an array (a batch of
+    scenes, e.g. every point of a sweep: ``scene.replace(N_nm_s=grid, ...)``),
+    and then every element is checked and the first bad one reported. Values
+    traced by ``jit``, ``vmap`` or ``grad`` are skipped (``rippljax.simulate``
+    cannot read them).
     """
     checks = [
         ("sigma_nm", True),
@@ -205,48 +261,99 @@ def validate_scene(scene: Scene) -> None:
         ("N_nm_s", False),
         ("N0_J_s", False),
     ]
+    values = {}
     for name, strictly_positive in checks:
-        values = _concrete(getattr(scene, name))
-        if values is None:
+        # float64, as given: float32 would turn 1e-300 into 0 and 1e300 into inf
+        array = _concrete(getattr(scene, name))
+        if array is None:
             continue
-        bad = ~np.isfinite(values) | ((values <= 0) if strictly_positive else (values < 0))
-        if bad.any():
-            value = float(values[bad][0])
-            if not math.isfinite(value):
-                raise ValueError(f"{name}: must be a finite number, got {value}")
-            raise ValueError(f"{name}: must be {'positive' if strictly_positive else 'non-negative'}, got {value}")
-    _validate_effects(scene)
+        lo, hi = PARAMETER_RANGES.get(name, (0.0, math.inf))
+        for bad, problem in (
+            (~np.isfinite(array), "must be a finite number, got {value}"),
+            (array <= 0 if strictly_positive else array < 0,
+             "must be positive, got {value}" if strictly_positive else "must not be negative, got {value}"),
+            ((array < lo) | (array > hi), "{value:g} is outside the accepted range " + f"[{lo:g}, {hi:g}]"),
+        ):
+            if np.any(bad):
+                value = float(array[bad].flat[0])
+                raise ValueError(f"{name}: " + problem.format(value=value))
+        values[name] = array
     alpha = _concrete(scene.alpha)
-    if alpha is not None and not np.all(np.isfinite(alpha) & (alpha >= 0)):
-        raise ValueError(f"alpha: must be a finite number >= 0, got {float(alpha[~(np.isfinite(alpha) & (alpha >= 0))][0])}")
+    if alpha is not None and not np.all(np.isfinite(alpha) & (alpha >= ALPHA_RANGE[0]) & (alpha < ALPHA_RANGE[1])):
+        value = float(alpha[~(np.isfinite(alpha) & (alpha >= 0) & (alpha < 1))].flat[0]) if alpha.ndim else float(alpha)
+        raise ValueError(f"alpha: must be a finite number in [0, 1), got {value}")
+    if all(n in values for n in ("N0_J_s", "k_N_m", "sigma_nm", "v_um_s")):
+        gamma = values["N0_J_s"] * 1e15 / (values["k_N_m"] * values["sigma_nm"] * values["v_um_s"])
+        if not np.all(gamma <= MAX_GAMMA):
+            value = float(np.max(gamma))
+            raise ValueError(f"N0_J_s: Γ = N0/(kσv) = {value:.3g} exceeds {MAX_GAMMA:g} (permanent stick sets in "
+                             "at Γ ≈ 2); check the units of N0 (J/s), k, σ and v")
+    if all(n in values for n in ("N_nm_s", "sigma_nm", "v_um_s")):
+        scale = values["N_nm_s"] * values["sigma_nm"] / (values["v_um_s"] * 1e3)
+        lo, hi = HEIGHT_SCALE_NM
+        outside = (values["N_nm_s"] > 0) & ((scale < lo) | (scale > hi))
+        if np.any(outside):
+            value = float(np.broadcast_to(scale, outside.shape)[outside].flat[0])
+            raise ValueError(f"N_nm_s: the height scale Nσ/v = {value:.3g} nm is outside [{lo:g}, {hi:g}] nm; "
+                             "check the units of N (nm/s), σ (nm) and v (µm/s)")
+    _validate_effects(scene)
 
 
 def _concrete(value):
-    """A parameter's values as a flat float64 array, or None when they are traced."""
+    """A parameter's values as a float64 array (as given), or None when they are traced."""
     try:
-        return np.asarray(value, dtype=np.float64).reshape(-1)
+        return np.asarray(value, dtype=np.float64)
     except (jax.errors.ConcretizationTypeError, jax.errors.TracerArrayConversionError, TypeError):
         return None
 
 
 def _validate_effects(scene: Scene) -> None:
-    """The optional effects: τ positive; an initial surface finite, on increasing x, of matching shape."""
+    """The optional effects: τ positive; an initial surface or exposure finite, on increasing x, of matching
+    shape (an exposure non-negative, and only with τ)."""
     if scene.indentation_tau_s is not None:
         tau = _concrete(scene.indentation_tau_s)
         if tau is not None and not np.all(np.isfinite(tau) & (tau > 0)):
-            raise ValueError(f"indentation_tau_s: must be a positive number of seconds, got {float(tau[~(np.isfinite(tau) & (tau > 0))][0])}")
+            value = float(tau[~(np.isfinite(tau) & (tau > 0))].flat[0]) if tau.ndim else float(tau)
+            raise ValueError(f"indentation_tau_s: must be a positive number of seconds, got {value}")
+        if tau is not None:
+            lo, hi = TAU_RANGE_S
+            if np.any((tau < lo) | (tau > hi)):
+                value = float(tau[(tau < lo) | (tau > hi)].flat[0]) if tau.ndim else float(tau)
+                raise ValueError(f"indentation_tau_s: {value:g} s is outside the accepted range [{lo:g}, {hi:g}] s")
+            v, sigma = _concrete(scene.v_um_s), _concrete(scene.sigma_nm)
+            if v is not None and sigma is not None:
+                ratio = np.asarray(groups.tau_over_transit(tau, v, sigma))
+                lo, hi = TAU_OVER_TRANSIT_RANGE
+                bad = (ratio < lo) | (ratio > hi)
+                if np.any(bad):
+                    value = float(ratio[bad].flat[0]) if ratio.ndim else float(ratio)
+                    raise ValueError(f"indentation_tau_s: vτ/σ = {value:.3g} is outside [{lo:g}, {hi:g}]; check "
+                                     "the units of τ (s), v (µm/s) and σ (nm)")
+    if scene.initial_exposure is not None:
+        if scene.indentation_tau_s is None:
+            raise ValueError("initial_exposure: an exposure only matters with a viscoplastic rate; "
+                             "give indentation_tau_s too")
+        _validate_profile("initial_exposure", scene.initial_exposure.x_nm, scene.initial_exposure.time_s, "time_s")
+        e = _concrete(scene.initial_exposure.time_s)
+        if e is not None and np.any(e < 0):
+            raise ValueError("initial_exposure: time_s must not be negative")
     surface = scene.initial_surface
     if surface is None:
         return
-    x, h = _concrete(surface.x_nm), _concrete(surface.height_nm)
+    _validate_profile("initial_surface", surface.x_nm, surface.height_nm, "height_nm")
+
+
+def _validate_profile(what, x, y, y_name):
+    """A profile (x_nm, y) given by the user: the same length (>= 2), finite, x increasing strictly."""
+    x, h = _concrete(x), _concrete(y)
     if x is None or h is None:
         return
-    if np.shape(surface.x_nm)[-1:] != np.shape(surface.height_nm)[-1:] or x.size < 2:
-        raise ValueError(f"initial_surface: x_nm and height_nm need the same length (>= 2), got "
-                         f"{np.shape(surface.x_nm)} and {np.shape(surface.height_nm)}")
-    if not np.all(np.isfinite(x)) or not np.all(np.isfinite(h)):
-        bad = "x_nm" if not np.all(np.isfinite(x)) else "height_nm"
-        raise ValueError(f"initial_surface: {bad} must be finite (a NaN or inf at index "
-                         f"{int(np.argmax(~np.isfinite(x if bad == 'x_nm' else h)))})")
-    if np.any(np.diff(np.asarray(surface.x_nm, np.float64), axis=-1) <= 0):
-        raise ValueError("initial_surface: x_nm must increase strictly")
+    if x.shape[-1:] != h.shape[-1:] or x.shape[-1] < 2:
+        raise ValueError(f"{what}: x_nm and {y_name} need the same length (>= 2), got "
+                         f"{x.shape} and {h.shape}")
+    for name, array in (("x_nm", x), (y_name, h)):
+        if not np.all(np.isfinite(array)):
+            raise ValueError(f"{what}: {name} must be finite (a NaN or inf at index "
+                             f"{int(np.argmax(~np.isfinite(array.reshape(-1))))})")
+    if np.any(np.diff(x, axis=-1) <= 0):
+        raise ValueError(f"{what}: x_nm must increase strictly")
