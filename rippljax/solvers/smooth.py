@@ -110,8 +110,11 @@ class SmoothTracker(AbstractTipSolver):
         return tracking.final_exposure(state)
 
     def step(self, line: Line, layout: Layout, state: tracking.TrackerState):
+        return tracking.step(line, layout, state, self._on_window)
+
+    def _on_window(self, line: Line, state: tracking.TrackerState, f: tracking.Frame):
+        """Steps 1-4 of the module docstring on the window (``state`` without its fields)."""
         sg = lax.stop_gradient
-        f = tracking.open_window(line, layout, state)
         P, Q, dx, idx, guess, s0 = f.P, f.Q, f.dx, f.idx, f.guess, f.s0
         iters = self.newton_iterations
         origin = jnp.zeros((), P.dtype)  # the Hermite origin: the window's first node

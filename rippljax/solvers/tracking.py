@@ -12,6 +12,10 @@ branch ends at a fold. Each step of the support:
 3. (the tracker's own part) finds the tip, the fold, the deposit and the landing;
 4. adds its deposit to the window and records a slip.
 
+Steps 3 and 4 see the window alone, not the fields (:func:`step` runs them as
+the branch of a ``lax.cond``, see there): XLA:CPU runs them sequentially then,
+about 25 % faster.
+
 Positions inside a step are measured from the window's first node, and the
 tip is carried between steps relative to the last window's first node: absolute
 positions are ~200σ on a 10 µm line, where float32 resolves 1.5e-5σ, ~1e-3 of a
@@ -21,6 +25,8 @@ differences of such numbers (a rough float32 forward map).
 
 from __future__ import annotations
 
+import dataclasses
+import functools
 from typing import NamedTuple
 
 import equinox as eqx
@@ -67,25 +73,45 @@ class TrackerState(eqx.Module):
     exposure_window: Fields | None = None
 
 
+class Grid(NamedTuple):
+    """The numbers of the grid and the support that every step uses, the same in every step.
+
+    dx: the node spacing; ds: the full support step; x0: the grid's first node
+    (σ); xn: node positions from a window's first node; ds_hi, ds_lo, dx_hi,
+    dx_lo: ds and dx split by :func:`~rippljax.solvers.roots.split_bits`; unit:
+    an exact 1 that XLA cannot see through (see :func:`open_frame`). Computed
+    by :func:`grid` outside the step's branches, so that XLA hoists them out of
+    the loop: inside a ``lax.cond`` branch they would be recomputed every step.
+    """
+
+    dx: jax.Array
+    ds: jax.Array
+    x0: jax.Array
+    xn: jax.Array
+    ds_hi: jax.Array
+    ds_lo: jax.Array
+    dx_hi: jax.Array
+    dx_lo: jax.Array
+    unit: jax.Array
+
+
 class Frame(NamedTuple):
     """One step's view of the line: the window's fields (scaled by Γ and raw), its grid, the support.
 
-    P, Q: Γ·Ŵ′, Γ·Ŵ″ on the window; P_hat, Q_hat: Ŵ′, Ŵ″ there; fields: the
-    whole grid (with the last window written back); start: the window's first
-    node; origin: its position (σ, absolute; for records and slips only); xn:
-    node positions from the window's first node; idx: node indices; dx: the
-    spacing; guess: the tip's position carried from the last step; s0: the
-    support at the step's start; support: the same from the line's start;
-    ds: the full support step; ds_n: this step's (cut at the line's end);
-    exposure, exposure_window: the exposure over the grid (last window written
-    back) and on this window (None without a viscoplastic rate).
+    P, Q: Γ·Ŵ′, Γ·Ŵ″ on the window; P_hat, Q_hat: Ŵ′, Ŵ″ there; start: the
+    window's first node; origin: its position (σ, absolute; for records and
+    slips only); xn: node positions from the window's first node; idx: node
+    indices; dx: the spacing; guess: the tip's position carried from the last
+    step; s0: the support at the step's start; support: the same from the
+    line's start; ds: the full support step; ds_n: this step's (cut at the
+    line's end); exposure_window: the exposure on this window (None without a
+    viscoplastic rate).
     """
 
     P: jax.Array
     Q: jax.Array
     P_hat: jax.Array
     Q_hat: jax.Array
-    fields: Fields
     start: jax.Array
     origin: jax.Array
     xn: jax.Array
@@ -96,7 +122,6 @@ class Frame(NamedTuple):
     support: jax.Array
     ds: jax.Array
     ds_n: jax.Array
-    exposure: Fields | None = None
     exposure_window: Fields | None = None
 
 
@@ -174,49 +199,135 @@ def support(line: Line, layout: Layout, state: TrackerState):
     return state.full_steps.astype(line.length.dtype) * full_step(line, layout) + state.partial
 
 
-def open_window(line: Line, layout: Layout, state: TrackerState) -> Frame:
-    """Write the last window back, open this step's around the tip, and measure the support from it."""
-    dtype = line.length.dtype
-    G, n_window = layout.n_nodes, layout.n_window
+def grid(line: Line, layout: Layout) -> Grid:
+    """The step's loop invariants (see :class:`Grid`)."""
     ds = full_step(line, layout)
-    dx = field.grid_spacing(line.length, G)
-    x0 = field.grid_origin(dtype)
-    fields = field.write(state.fields, state.window_start, state.window)
-    start = field.window_start(state.window_start, state.tip, dx, layout.n_behind, G, n_window)
-    shift = (state.window_start - start).astype(dtype) * dx
-    # n·Δs − a·dx without rounding the two products (each ~L; see the module docstring)
+    dx = field.grid_spacing(line.length, layout.n_nodes)
     ds_hi, ds_lo = split_bits(ds)
     dx_hi, dx_lo = split_bits(dx)
-    nf, af = state.full_steps.astype(dtype), start.astype(dtype)
-    s0 = (nf * ds_hi - af * dx_hi) + (nf * ds_lo - af * dx_lo) - x0 + state.partial
-    s_abs = support(line, layout, state)
-    window = field.read(fields, start, n_window)
-    # Divided by an exact traced 1, because XLA counts a division as expensive and so
-    # computes the window once: a plain product was fused into each of its ~50
-    # consumers, every one of which then read the whole field (1.6x the step time).
-    unit = lax.stop_gradient(line.length) / lax.stop_gradient(line.length)
+    return Grid(
+        dx=dx,
+        ds=ds,
+        x0=field.grid_origin(line.length.dtype),
+        xn=jnp.arange(layout.n_window) * dx,
+        ds_hi=ds_hi,
+        ds_lo=ds_lo,
+        dx_hi=dx_hi,
+        dx_lo=dx_lo,
+        unit=lax.stop_gradient(line.length) / lax.stop_gradient(line.length),
+    )
+
+
+def step(line: Line, layout: Layout, state: TrackerState, on_window) -> tuple[TrackerState, StepRecord | None]:
+    """One support step: write the last window back and read this step's (1, 2), then ``on_window`` (3, 4).
+
+    on_window(line, state, frame) -> (state, record): the tracker's own part, given
+    the state without its fields (``fields`` and ``exposure`` None) and the
+    :class:`Frame`; it ends with :func:`close_step`. It must close over no traced
+    value (pass the tracker's bound method): it is a non-differentiable argument
+    of the custom JVP below.
+
+    Evaluated, the window's part runs as the branch of a ``lax.cond`` on whether
+    the line's length is a number (it always is, but XLA cannot know that; a line
+    of NaN length skips its steps, and its profile is NaN all the same, through the
+    grid spacing), because of how XLA:CPU runs the thunks (kernels) of a
+    computation: one after the other in the calling thread if there are at most 8
+    of them or if all their buffers are at most 512 bytes, else through its
+    concurrent executor, whose bookkeeping and hand-offs between threads cost more
+    than the few ns of work of each of the step's small thunks. The branch holds
+    the window's part (~110 thunks on buffers of at most one window: 106 float32,
+    424 bytes, on figure 3(a)); figure 3(a) runs ~25 % faster than as one flat
+    step. (Under ``vmap`` with a batched length the ``cond`` becomes a select of
+    both branches' results, over the window and the scalars only: the fields are
+    written outside it.)
+
+    Differentiated, the step is the flat one (:func:`_flat_step`, the same
+    arithmetic without the ``cond``): a custom JVP, because in a gradient the
+    ``cond`` kept XLA from fusing across it and its partial evaluation split each
+    branch in two (1.7x the fusions), which cost ~60 MiB more memory to compile.
+    """
+    return _sequential_step(on_window, layout, line, state)
+
+
+def _open(line: Line, layout: Layout, state: TrackerState):
+    """(grid, start, fields, window, exposure, exposure_window, local): the window swap of a step."""
+    g = grid(line, layout)
+    start = field.window_start(state.window_start, state.tip, g.dx, layout.n_behind, layout.n_nodes, layout.n_window)
+    fields, window, exposure, exposure_window = _swap_windows(layout, state, start)
+    local = dataclasses.replace(state, fields=None, exposure=None)
+    return g, start, fields, window, exposure, exposure_window, local
+
+
+@functools.partial(jax.custom_jvp, nondiff_argnums=(0, 1))
+def _sequential_step(on_window, layout: Layout, line: Line, state: TrackerState):
+    g, start, fields, window, exposure, exposure_window, local = _open(line, layout, state)
+
+    def on_frame(local, window, exposure_window):
+        return on_window(line, local, open_frame(line, layout, local, g, start, window, exposure_window))
+
+    def skipped(local, window, exposure_window):  # the step skipped, the window read
+        return dataclasses.replace(local, window=window, window_start=start,
+                                   exposure_window=exposure_window), _skipped_record(line, local)
+
+    new, record = lax.cond(jnp.isfinite(line.length), on_frame, skipped, local, window, exposure_window)
+    return dataclasses.replace(new, fields=fields, exposure=exposure), record
+
+
+def _flat_step(on_window, layout: Layout, line: Line, state: TrackerState):
+    """The step of :func:`step` without its ``cond`` (what a derivative sees)."""
+    g, start, fields, window, exposure, exposure_window, local = _open(line, layout, state)
+    new, record = on_window(line, local, open_frame(line, layout, local, g, start, window, exposure_window))
+    return dataclasses.replace(new, fields=fields, exposure=exposure), record
+
+
+@_sequential_step.defjvp
+def _sequential_step_jvp(on_window, layout, primals, tangents):
+    return jax.jvp(lambda line, state: _flat_step(on_window, layout, line, state), primals, tangents)
+
+
+def _swap_windows(layout: Layout, state: TrackerState, start):
+    """(fields, window, exposure, exposure_window): the last window written back, this one read at node ``start``."""
+    fields = field.write(state.fields, state.window_start, state.window)
+    window = field.read(fields, start, layout.n_window)
     exposure = exposure_window = None
     if state.exposure is not None:
         exposure = field.write(state.exposure, state.window_start, state.exposure_window)
-        exposure_window = field.read(exposure, start, n_window)
+        exposure_window = field.read(exposure, start, layout.n_window)
+    return fields, window, exposure, exposure_window
+
+
+def _skipped_record(line: Line, state: TrackerState) -> StepRecord | None:
+    nan = jnp.full_like(state.tip, jnp.nan)
+    return StepRecord(tip=nan, support=nan) if line.record else None
+
+
+def open_frame(line: Line, layout: Layout, state: TrackerState, g: Grid, start, window: Fields,
+               exposure_window: Fields | None) -> Frame:
+    """This step's :class:`Frame`: the window at node ``start``, the support measured from it."""
+    shift = (state.window_start - start).astype(g.dx.dtype) * g.dx
+    # n·Δs − a·dx without rounding the two products (each ~L; see the module docstring)
+    nf, af = state.full_steps.astype(g.dx.dtype), start.astype(g.dx.dtype)
+    s0 = (nf * g.ds_hi - af * g.dx_hi) + (nf * g.ds_lo - af * g.dx_lo) - g.x0 + state.partial
+    s_abs = support(line, layout, state)
+    # Divided by an exact traced 1, because XLA counts a division as expensive and so
+    # computes the window once: a plain product was fused into each of its ~50
+    # consumers, every one of which then read the whole field (1.6x the step time).
     return Frame(
-        P=(line.Gamma * window.dW) / unit,
-        Q=(line.Gamma * window.d2W) / unit,
+        P=(line.Gamma * window.dW) / g.unit,
+        Q=(line.Gamma * window.d2W) / g.unit,
         P_hat=window.dW,
         Q_hat=window.d2W,
-        fields=fields,
         start=start,
-        origin=x0 + start * dx,
-        xn=jnp.arange(n_window) * dx,
-        idx=jnp.arange(n_window),
-        dx=dx,
+        origin=g.x0 + start * g.dx,
+        xn=g.xn,
+        idx=jnp.arange(g.xn.shape[0]),  # (an iota is not hoisted out of the loop, but fuses into its users)
+        dx=g.dx,
         guess=lax.stop_gradient(state.tip + shift),
         s0=s0,
         support=s_abs,
         # the line ends at s = L: the last step is cut there, later ones advance nothing
-        ds=ds,
-        ds_n=jnp.clip(line.length - s_abs, 0.0, ds),
-        exposure=exposure,
+        ds=g.ds,
+        ds_n=jnp.clip(line.length - s_abs, 0.0, g.ds),
         exposure_window=exposure_window,
     )
 
@@ -302,14 +413,14 @@ def close_step(line: Line, state: TrackerState, frame: Frame, S1, S2, advance, f
         exposure_window = Fields(frame.exposure_window.dW + advance * g,
                                  frame.exposure_window.d2W - advance * w * u * g)
     new = TrackerState(
-        fields=frame.fields,
+        fields=state.fields,
         window=window,
         window_start=frame.start,
         tip=next_tip,
         full_steps=state.full_steps + full.astype(state.full_steps.dtype),
         partial=state.partial + jnp.where(full, 0.0, advance),
         slips=slips.record(state.slips, slip, frame.origin + landing),
-        exposure=frame.exposure,
+        exposure=state.exposure,
         exposure_window=exposure_window,
     )
     record = StepRecord(tip=frame.origin + tip, support=frame.support) if line.record else None
