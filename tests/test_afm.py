@@ -93,7 +93,7 @@ def test_gwy_round_trip_written_with_gwyfile(tmp_path):
 # this very image (seeded noise, %), pinned to ±0.005 % (λ) and ±0.02 % (A).
 MEASURE_CASES = {
     ("a", 0.1): dict(bounds=(0.02, 0.04, 1.3), measured=(-0.0006, +0.0320, -0.232)),
-    ("c", 0.3): dict(bounds=(0.4, 0.04, 0.5), measured=(+0.3866, +0.0344, -0.338)),
+    ("c", 0.3): dict(bounds=(0.4, 0.04, 0.5), measured=(+0.3866, +0.0344, -0.381)),
 }
 
 
@@ -345,18 +345,20 @@ def test_fit_profile_recovers_N_and_N0_with_k_and_sigma_fixed(fit_file, capsys, 
     assert out["sigma_nm"] == {"value": 50.0, "err": 0.0, "fixed": True}
     assert out["identifiable"]["N0_J_s"] and out["identifiable"]["N_nm_s"] and out["identifiable"]["N0_over_k"]
     N, N0 = out["N_nm_s"], out["N0_J_s"]
-    # README: "recovered N to 0.02 % and N0 to 0.006 %" (measured at the old default step σ/50). At the
-    # default σ/5 this image gives N −0.056 %, N0 +0.0040 % (χ² 15.2 for 24 dof): pinned to ±0.01 %, ±0.001 %
-    assert 100 * (N["value"] / FIT_TRUTH["N_nm_s"] - 1) == pytest.approx(-0.056, abs=0.01)
-    assert 100 * (N0["value"] / FIT_TRUTH["N0_J_s"] - 1) == pytest.approx(+0.0040, abs=0.001)
-    assert out["Gamma"]["value"] == pytest.approx(0.8, rel=6e-5)
+    # README / afm.md: "N +0.024 %, N0 +0.0063 % (χ² 20.8 for 24 dof)": pinned to their printed digits
+    assert 100 * (N["value"] / FIT_TRUTH["N_nm_s"] - 1) == pytest.approx(+0.024, abs=0.0005)
+    assert 100 * (N0["value"] / FIT_TRUTH["N0_J_s"] - 1) == pytest.approx(+0.0063, abs=0.00005)
+    assert out["dof"] == 24 and out["chi2"] == pytest.approx(20.8, abs=0.05)
+    # Γ = N0/(kσv) with k, σ, v fixed: the truth's 0.8 moved exactly as N0
+    assert out["Gamma"]["value"] == pytest.approx(0.8 * N0["value"] / FIT_TRUTH["N0_J_s"], rel=1e-9)
     assert out["N0_over_k"]["value"] == pytest.approx(N0["value"] / 2.0, rel=1e-9)
     # 1-sigma errors: positive, small, and the truth within a few of them plus a 0.5 % model bias
     assert 0 < N["err"] < 0.01 * N["value"] and 0 < N0["err"] < 0.005 * N0["value"]
     assert abs(N["value"] - FIT_TRUTH["N_nm_s"]) < 4 * N["err"] + 0.005 * FIT_TRUTH["N_nm_s"]
     # the fitted simulation reproduces the measurement, and its FD Jacobian is converged in the step
     assert out["model"]["wavelength_nm"] == pytest.approx(out["measured"]["wavelength_nm"], rel=2e-4)  # 5e-5
-    assert out["jacobian_check"]["max_relative_change_at_half_step"] < 2e-3  # 5.3e-4 measured (afm.md: 1.5 %)
+    # afm.md: "0.02 % on the test image" (2.5e-4 measured)
+    assert 1.5e-4 <= out["jacobian_check"]["max_relative_change_at_half_step"] < 2.5e-4
     assert out["chi2"] / out["dof"] < 10
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     assert main(["fit-profile", str(fit_file), "--v", "10", "--fix", "k=2", "--plot", str(png)]) == 2
@@ -368,9 +370,9 @@ def test_fit_profile_without_k_reports_only_N0_over_k(fit_file, capsys):
     ident = out["identifiable"]
     assert ident["N0_J_s"] is False and ident["k_N_m"] is False and ident["N0_over_k"] is True
     assert out["N0_J_s"]["value"] is None and out["k_N_m"]["value"] is None
-    # the same fit with k held internally: N0/k +0.0041 %, N −0.056 %
-    assert 100 * (out["N0_over_k"]["value"] / (FIT_TRUTH["N0_J_s"] / 2.0) - 1) == pytest.approx(+0.0041, abs=0.001)
-    assert 100 * (out["N_nm_s"]["value"] / FIT_TRUTH["N_nm_s"] - 1) == pytest.approx(-0.056, abs=0.01)
+    # the same fit with k held internally (README): N0/k +0.0063 %, N +0.024 %
+    assert 100 * (out["N0_over_k"]["value"] / (FIT_TRUTH["N0_J_s"] / 2.0) - 1) == pytest.approx(+0.0063, abs=0.00005)
+    assert 100 * (out["N_nm_s"]["value"] / FIT_TRUTH["N_nm_s"] - 1) == pytest.approx(+0.024, abs=0.0005)
 
 
 @pytest.mark.parametrize("args, message", [

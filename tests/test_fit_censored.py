@@ -17,8 +17,8 @@ from rippljax.master import master_curves
 HEADER = "F_N_nN,v_um_s,wavelength_nm,wavelength_err_nm,amplitude_nm,amplitude_err_nm"
 TRUTH = {"n_F_nm_s_per_nN": 0.2, "u_F_J_s_per_nN": 1.2e-15, "k_N_m": 3.0, "sigma_nm": 40.0}
 V_UM_S = 10.0
-#: Γ = u_F F_N / (k σ v) = F_N / 1000 nN: four loads below the onset Γ_c = 0.5552 (F_c = 555 nN), the
-#: highest 0.6 % below it, and six above
+#: Γ = u_F F_N / (k σ v) = F_N / 1000 nN: four loads below the onset Γ_c = 0.5580 (F_c = 558 nN), the
+#: highest 1.1 % below it, and six above
 LOADS = np.array([300.0, 450.0, 540.0, 552.0, 600.0, 700.0, 800.0, 900.0, 1000.0, 1200.0])
 NOISE = 0.03
 
@@ -56,11 +56,16 @@ def simulated():
 
 
 def censored_series(sim, seed):
-    """3 % noise on λ and A of the rippled rows; no-ripple rows as measure writes them: A = 0 ± 0.05 nm."""
-    rng = np.random.default_rng(seed)
+    """3 % noise on λ and A of the rippled rows (seed None: 3 % errors, no noise); no-ripple rows as measure
+    writes them: A = 0 ± 0.05 nm."""
     r = sim.rippled
-    lam = np.where(r, sim.wavelength_nm * (1 + NOISE * rng.standard_normal(r.size)), np.nan)
-    amp = np.where(r, sim.amplitude_nm * (1 + NOISE * rng.standard_normal(r.size)), 0.0)
+    if seed is None:
+        lam = np.where(r, sim.wavelength_nm, np.nan)
+        amp = np.where(r, sim.amplitude_nm, 0.0)
+    else:
+        rng = np.random.default_rng(seed)
+        lam = np.where(r, sim.wavelength_nm * (1 + NOISE * rng.standard_normal(r.size)), np.nan)
+        amp = np.where(r, sim.amplitude_nm * (1 + NOISE * rng.standard_normal(r.size)), 0.0)
     return fitting.series_from_arrays(
         F_N_nN=LOADS, v_um_s=V_UM_S, wavelength_nm=lam, wavelength_err_nm=np.where(r, NOISE * sim.wavelength_nm, np.nan),
         amplitude_nm=amp, amplitude_err_nm=np.where(r, NOISE * sim.amplitude_nm, 0.05))
@@ -100,3 +105,70 @@ def test_censored_series_through_the_command_line(simulated, tmp_path, capsys):
     assert out["optimizer"]["converged"] is True
     u = out["u_F_J_s_per_nN"]
     assert abs(u["value"] - TRUTH["u_F_J_s_per_nN"]) < 3 * u["err"]
+
+
+def percent(value, true):
+    return 100 * (value / true - 1)
+
+
+def assert_printed(value, printed, unit):
+    """value rounds to the figure docs/sections/fitting.md prints (half a unit of its last digit)."""
+    assert abs(value - printed) <= 0.5 * unit * (1 + 1e-9), (value, printed, unit)
+
+
+NAMES = ("n_F_nm_s_per_nN", "u_F_J_s_per_nN", "sigma_nm")
+
+
+def test_documented_noise_free_fit_and_ten_seeds(simulated):
+    """docs/sections/fitting.md, "No-ripple rows": 552 nN is 1.1 % below the onset, F_c = 558.0 nN; noise-free
+    n_F +0.005 %, u_F +0.003 %, σ −0.002 %, F_c = 558.0 ± 5.2 nN; seeds 0–9 at 3 %: all converged, the onset
+    respected in all 10, the 552 nN row binds in 2 (seeds 3 and 5) 0.14–0.16 % below Γ_c, the truth within
+    2.3σ everywhere, χ²/dof 0.25 … 1.9 (9 dof)."""
+    Gc = master_curves("1d").Gamma_c
+    F_c = Gc * TRUTH["k_N_m"] * TRUTH["sigma_nm"] * V_UM_S / (TRUTH["u_F_J_s_per_nN"] * 1e15)
+    assert_printed(F_c, 558.0, 0.1)
+    assert_printed(-percent(552.0, F_c), 1.1, 0.1)
+    r = fitting.fit(censored_series(simulated, None), fix={"k": TRUTH["k_N_m"]})
+    assert r.converged and r.onset_respected and r.dof == 9
+    for name, printed in zip(NAMES, (+0.005, +0.003, -0.002)):
+        assert_printed(percent(r.values[name], TRUTH[name]), printed, 1e-3)
+    assert_printed(r.derived["F_c_nN"][0], 558.0, 0.1)
+    assert_printed(r.derived["F_c_nN"][1], 5.2, 0.1)
+
+    bound, chi2_dof, binding = [], [], {}
+    for seed in range(10):
+        r = fitting.fit(censored_series(simulated, seed), fix={"k": TRUTH["k_N_m"]})
+        assert r.converged and r.onset_respected and r.dof == 9, seed
+        bound.append(max(abs(r.values[n] - TRUTH[n]) / r.errors[n] for n in NAMES))
+        chi2_dof.append(r.chi2_dof)
+        gap = percent(r.rows["Gamma"][3], Gc)
+        assert gap < 0, seed
+        if gap > -0.2:  # at the hinge: the row held just below the onset
+            binding[seed] = gap
+    assert sorted(binding) == [3, 5]
+    assert_printed(-max(binding.values()), 0.14, 0.01)
+    assert_printed(-min(binding.values()), 0.16, 0.01)
+    assert 2.2 < max(bound) <= 2.3
+    assert_printed(min(chi2_dof), 0.25, 0.01)
+    assert_printed(max(chi2_dof), 1.9, 0.1)
+
+
+def test_a_soft_hinge_lets_the_censored_row_above_the_onset(simulated, monkeypatch):
+    """docs/sections/fitting.md: a soft hinge (ε 0.002, τ 0.01, no margin) puts the 552 nN row 0.015–0.17 %
+    above the onset in 2 of 12 seeds (0–11): why the hinge is stiff."""
+    import fitting.problem
+
+    monkeypatch.setattr(fitting.problem, "ONSET_EPS", 2e-3)
+    monkeypatch.setattr(fitting.problem, "ONSET_TAU", 1e-2)
+    monkeypatch.setattr(fitting.problem, "ONSET_MARGIN", 0.0)
+    Gc = master_curves("1d").Gamma_c
+    above = {}
+    for seed in range(12):
+        r = fitting.fit(censored_series(simulated, seed), fix={"k": TRUTH["k_N_m"]})
+        gap = percent(r.rows["Gamma"][3], Gc)
+        if gap > 0:
+            above[seed] = gap
+            assert not r.onset_respected
+    assert len(above) == 2
+    assert_printed(min(above.values()), 0.015, 1e-3)
+    assert_printed(max(above.values()), 0.17, 0.01)

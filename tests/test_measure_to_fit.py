@@ -23,6 +23,13 @@ TRUTH = {"N_nm_s": 100.0, "N0_J_s": 6e-13, "k_N_m": 2.0, "sigma_nm": 50.0}
 FORCE_NN = {6: 401.7, 8: 241.8, 10: 159.4}
 
 
+def truth_rows():
+    """data/afm/truth.csv: file -> its row (the simulator's own observables of each file's line)."""
+    import csv
+    lines = [line for line in (AFM / "truth.csv").read_text().splitlines() if not line.startswith("#")]
+    return {row["file"]: row for row in csv.DictReader(lines)}
+
+
 def measure(capsys, *args):
     code = main(["measure", *map(str, args)])
     captured = capsys.readouterr()
@@ -56,8 +63,16 @@ def test_directory_with_its_conditions_table_fits_back_the_truth(capsys, tmp_pat
     assert rows[12.0]["rippled_data"] is False and rows[12.0]["rippled_model"] is False
     assert {"F_N_nN", "v_um_s", "Gamma", "rippled_data", "rippled_model", "wavelength_model_nm",
             "amplitude_model_nm", "lateral_force_max_model_nN"} == set(rows[12.0])
-    for name in ("N_nm_s", "N0_J_s", "sigma_nm"):  # measured: -0.07 %, +0.004 %, -0.003 %
+    for name in ("N_nm_s", "N0_J_s", "sigma_nm"):
         assert result[name]["value"] == pytest.approx(TRUTH[name], rel=0.01), name
+    # docs/sections/fitting.md (and afm.md): N 99.569 ± 0.064 (−0.43 %), N0 6.0001e-13 (+0.002 %),
+    # σ 50.0004 ± 0.0024 (+0.0008 %), χ²/dof = 17.3/3; each at its printed precision
+    for name, value, unit in (("N_nm_s", 99.569, 1e-3), ("N0_J_s", 6.0001e-13, 1e-17), ("sigma_nm", 50.0004, 1e-4)):
+        assert abs(result[name]["value"] - value) <= 0.5 * unit, (name, result[name]["value"])
+    assert abs(result["N_nm_s"]["err"] - 0.064) <= 0.0005 and abs(result["sigma_nm"]["err"] - 0.0024) <= 0.00005
+    for name, percent, unit in (("N_nm_s", -0.43, 0.01), ("N0_J_s", +0.002, 0.001), ("sigma_nm", +0.0008, 0.0001)):
+        assert abs(100 * (result[name]["value"] / TRUTH[name] - 1) - percent) <= 0.5 * unit, name
+    assert result["dof"] == 3 and abs(result["chi2"] - 17.3) <= 0.05
 
 
 def copy_series(tmp_path, table):
@@ -102,6 +117,8 @@ def test_directory_with_lateral_force_pins_k(capsys, tmp_path, with_error):
     k = result["k_N_m"]
     assert abs(k["value"] - TRUTH["k_N_m"]) < 3 * k["err"] + 0.01 * TRUTH["k_N_m"]
     assert k["err"] < (0.05 if with_error else 0.1) * k["value"]
+    # docs/sections/fitting.md: k = 2.00 ± 0.06 (5 % force errors given), ± 0.12 (the 10 % assumed)
+    assert abs(k["value"] - 2.00) <= 0.005 and abs(k["err"] - (0.06 if with_error else 0.12)) <= 0.005
     assert [r["rippled_data"] for r in result["rows"]] == [True, False, True, True]
 
 
@@ -137,7 +154,26 @@ def test_csv_row_with_lateral_force_has_both_columns(capsys, tmp_path):
         rows.append(row.strip())
     assert rows[0].startswith("# lateral_force_max_err_nN of F530nN_v6ums_SYNTHETIC.gwy ASSUMED 10 %")
     assert rows[0].splitlines()[1].endswith(",401.7,40.17")
-    assert rows[3] == "530,12,,,0.151556,0.00285197,44,"  # no ripples: the force is not fitted, no error assumed
+    assert rows[3] == "530,12,,,0.151469,0.00285476,44,"  # no ripples: the force is not fitted, no error assumed
+    # against the files' truth (data/afm/truth.csv): λ of the rippled images within 0.01 %, A within 1.3 %
+    # (the measured A is biased low by the levelling and the noise); the 12 µm/s image has no ripples
+    # in the simulator either, and what measure reports as its A is the 0.1 nm pixel noise, not ripples
+    truth = truth_rows()
+    amplitude_low = []
+    for v, row in zip((6, 8, 10, 12), rows):
+        cells = row.splitlines()[-1].split(",")
+        t = truth[f"series/F530nN_v{v}ums_SYNTHETIC.gwy"]
+        assert float(cells[1]) == float(t["v_um_s"]) == v
+        if t["wavelength_nm"]:
+            assert float(cells[2]) == pytest.approx(float(t["wavelength_nm"]), rel=1e-4), v
+            assert float(cells[4]) == pytest.approx(float(t["amplitude_nm"]), rel=0.013), v
+            assert float(cells[5]) > 0 and cells[-1] == f"{0.1 * FORCE_NN[v]:g}"
+            amplitude_low.append(-100 * (float(cells[4]) / float(t["amplitude_nm"]) - 1))
+        else:
+            assert cells[2] == cells[3] == "" and cells[-1] == ""
+            assert float(t["amplitude_nm"]) < float(cells[4]) < float(t["amplitude_nm"]) + 2 * float(t["noise_nm"])
+    # docs/sections/fitting.md: "the measured A is 0.3–1.1 % below the simulator's"
+    assert abs(min(amplitude_low) - 0.3) <= 0.05 and abs(max(amplitude_low) - 1.1) <= 0.05
     csv = tmp_path / "rows.csv"
     csv.write_text(",".join(fitting.COLUMNS) + "\n" + "\n".join(rows) + "\n")
     result = fit_json(capsys, csv)
