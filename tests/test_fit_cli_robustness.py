@@ -48,7 +48,8 @@ def test_library_refuses_a_parameter_fixed_twice():
 
 
 def test_fit_profile_library_refuses_a_parameter_fixed_twice():
-    afm = pytest.importorskip("rippljax.afm")
+    import rippljax.afm as afm  # the project's own package: a failed import must fail, not skip
+
     with pytest.raises(ValueError, match=r"k_N_m given twice: k=2 and k_N_m=3"):
         afm.fit_profile(None, v_um_s=10.0, fix={"k": 2.0, "k_N_m": 3.0})
 

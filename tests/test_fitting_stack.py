@@ -32,7 +32,8 @@ def test_fitting_imports_nothing_of_afm_or_cli():
 
 
 def test_afm_keeps_only_the_measured_statistics():
-    afm = pytest.importorskip("rippljax.afm")
+    import rippljax.afm as afm  # the project's own package: a failed import must fail, not skip
+
     source = (ROOT / "rippljax" / "afm" / "_fit_profile.py").read_text()
     for word in ("svd", "linalg.solve", "jacobian", "covariance", "simulate"):
         assert word not in source, word  # no optimiser, no identifiability rule, no model here
@@ -84,7 +85,8 @@ def test_fit_profile_reports_convergence_on_a_small_synthetic_image():
     """SYNTHETIC: 12 lines of a 4 µm simulated line (Γ = 0.8), 0.1 nm noise; k and σ fixed."""
     import rippljax as rj
 
-    afm = pytest.importorskip("rippljax.afm")
+    import rippljax.afm as afm
+
     truth = dict(N_nm_s=130.0, N0_J_s=0.8e-12)
     sim = rj.simulate(rj.make_scene(length_um=4.0, **truth))
     image, pixel, spacing = afm.image_from_line(

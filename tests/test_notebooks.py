@@ -146,7 +146,8 @@ def violations(sources) -> list[str]:
 
 @pytest.mark.parametrize("path", NOTEBOOKS, ids=IDS)
 def test_notebook_uses_public_api_and_no_backend_switch(path):
-    nbformat = pytest.importorskip("nbformat")
+    import nbformat  # the test extra: a missing one fails the run
+
     notebook = nbformat.read(path, as_version=4)
     assert violations(code_sources(notebook)) == []
 
@@ -219,8 +220,9 @@ _EXECUTED: dict = {}
 def executed(path: pathlib.Path):
     """The notebook as committed and as executed now from a clean kernel (once per session; cached)."""
     if path not in _EXECUTED:
-        nbformat = pytest.importorskip("nbformat")
-        nbclient = pytest.importorskip("nbclient")
+        import nbclient
+        import nbformat
+
         committed = nbformat.read(path, as_version=4)
         fresh = nbformat.read(path, as_version=4)
         if path.name == "explore.ipynb":
