@@ -10,10 +10,9 @@ import numpy as np
 import pytest
 
 import fitting
+import gwyfile  # noqa: F401  (a core dependency: a failed import fails the run, never skips it)
+import rippljax.afm as afm
 from rippljax.cli import main
-
-afm = pytest.importorskip("rippljax.afm")
-pytest.importorskip("gwyfile")
 
 AFM = pathlib.Path(__file__).resolve().parent.parent / "data" / "afm"
 SERIES = AFM / "series"
