@@ -84,13 +84,12 @@ def test_preset_rows_on_figure_3a(figure_3a_reference, solver, lam_pct, amp_pct)
 @pytest.mark.parametrize(
     "Gamma, length_over_sigma, lam_pct, amp_pct, worst_claim_pct",
     [
-        # README presets table, default row, near Γ_c (Γ = 0.58, 200σ): against the NumPy reference
-        # λ −0.0015 %, A +0.0070 %, inside the table's worst default error (against the quasistatic
-        # float64 reference of bench_accuracy)
-        pytest.param(0.58, 200.0, -0.0015, +0.0070, 0.07, id="near-Gamma_c"),
-        # bumps (Γ = 1.5, 400σ): against the NumPy reference (itself ≈ 0.04 % low on bumps at dx σ/50)
-        # +0.054 %, +0.055 %
-        pytest.param(1.5, 400.0, +0.0544, +0.0552, 0.07, id="bumps"),
+        # README presets table, default row (against bench_accuracy's quasistatic float64 reference):
+        # near Γ_c 0.021 %, bumps 0.015 %. Against the NumPy reference: near Γ_c (Γ = 0.58, 200σ)
+        # λ −0.0015 %, A +0.0070 %, inside the table's figure; bumps (Γ = 1.5, 400σ) +0.054 %, +0.055 %,
+        # the table's figure plus the NumPy reference's own error on bumps (≈ 0.04 % low at dx σ/50)
+        pytest.param(0.58, 200.0, -0.0015, +0.0070, 0.021, id="near-Gamma_c"),
+        pytest.param(1.5, 400.0, +0.0544, +0.0552, 0.015 + 0.045, id="bumps"),
     ],
 )
 def test_default_in_the_other_regimes(converged_reference, Gamma, length_over_sigma, lam_pct, amp_pct,
