@@ -131,9 +131,7 @@ def first_true(mask):
 
     One min-reduction of the selected indices, into whose first kernel the mask's
     computation fuses: ``any`` + ``argmax`` were two reductions (each a reduce-window
-    and a reduce on XLA:CPU) of a mask kept in memory. (Laid out in rows of 32, the
-    reduction was one kernel, but XLA:CPU ran the fused mask's arithmetic scalar in
-    it: 1 ms slower on figure 3(a).)
+    and a reduce on XLA:CPU) of a mask kept in memory.
     """
     n = mask.shape[0]
     first = jnp.min(jnp.where(mask, lax.iota(jnp.int32, n), n))
@@ -212,11 +210,10 @@ def mean_offset(Pa, Qa, Pb, Qb, xa, dx, x_start, x_end, s_start, s_end, amount, 
     ∫ξ dt = x_end − ∫t dξ: the offset is ∫(1 − t) dξ over [x_start, x_end] (t = 0
     and 1 at the ends, since φ_a(x_start) = s_start and φ_b(x_end) = s_end), the
     second moment ∫2(ξ − x_start)(1 − t) dξ. Reading the ride off the end fields
-    alone (φ_a = φ_b) was first-order wrong in the step: bumps at Δs 0.2σ were
-    0.77 % off, then 0.34 %. Mid-ride, D is the deposit so far, centred on the ride so
-    far (halfway to x_dep), not the whole step's at x_dep: that was a first-order
-    error too, as was leaving the deposit point at the mean of the ride a deposit at
-    the tip leads to; together they left λ and A at Δs 0.2σ 0.06-0.34 % off, now 0.02 %.
+    alone (φ_a = φ_b) would be first-order wrong in the step. Mid-ride, D is the
+    deposit so far, centred on the ride so far (halfway to x_dep), not the whole
+    step's at x_dep: that would be a first-order error too, as would leaving the
+    deposit point at the mean of the ride a deposit at the tip leads to.
     """
     span = s_end - s_start
     width = x_end - x_start

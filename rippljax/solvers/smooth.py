@@ -179,8 +179,8 @@ class _FoldTest(eqx.Module):
     The test must use the very fields the step then deposits: a test made with
     other fields (say, the deposit at the tip while the deposit goes to the tip's
     mean position) misses or invents folds near a step boundary, and each such
-    slip jumps by a fraction of a step (many per 1e-3 change of Γ: FD and AD
-    parted by 15-40 %). φ at a fixed ξ is linear in s within the step, so the
+    slip jumps by a fraction of a step (many per 1e-3 change of Γ, so FD and AD
+    part). φ at a fixed ξ is linear in s within the step, so the
     fold instant is the fraction θ of the step at which φ at the fold point
     falls to the support.
     """

@@ -14,7 +14,7 @@ branch ends at a fold. Each step of the support:
 
 Steps 3 and 4 see the window alone, not the fields (:func:`step` runs them as
 the branch of a ``lax.cond``, see there): XLA:CPU runs them sequentially then,
-about 25 % faster.
+which is faster (docs/sections/speed.md).
 
 Positions inside a step are measured from the window's first node, and the
 tip is carried between steps relative to the last window's first node: absolute
@@ -235,16 +235,15 @@ def step(line: Line, layout: Layout, state: TrackerState, on_window) -> tuple[Tr
     of them or if all their buffers are at most 512 bytes, else through its
     concurrent executor, whose bookkeeping and hand-offs between threads cost more
     than the few ns of work of each of the step's small thunks. The branch holds
-    the window's part (~110 thunks on buffers of at most one window: 106 float32,
-    424 bytes, on figure 3(a)); figure 3(a) runs ~25 % faster than as one flat
-    step. (Under ``vmap`` with a batched length the ``cond`` becomes a select of
+    the window's part (about a hundred thunks on buffers of at most one window),
+    so it runs sequentially; the line's time is in the README's benchmarks. (Under ``vmap`` with a batched length the ``cond`` becomes a select of
     both branches' results, over the window and the scalars only: the fields are
     written outside it.)
 
     Differentiated, the step is the flat one (:func:`_flat_step`, the same
     arithmetic without the ``cond``): a custom JVP, because in a gradient the
     ``cond`` kept XLA from fusing across it and its partial evaluation split each
-    branch in two (1.7x the fusions), which cost ~60 MiB more memory to compile.
+    branch in two, which cost memory to compile.
     """
     return _sequential_step(on_window, layout, line, state)
 
@@ -278,10 +277,10 @@ def _flat_step(on_window, layout: Layout, line: Line, state: TrackerState):
 
     The window's part is under ``jax.checkpoint``: a gradient's recomputed chunk
     (:func:`~rippljax.solvers.integrate.integrate`) keeps only its window-sized
-    inputs, and the backward pass relinearises it step by step. The same
-    derivative; the gradient of figure 3(a) compiles in ~90 MiB less memory and runs
-    ~15 % faster. (``prevent_cse=False``: inside a scan CSE cannot merge the recomputation
-    into the forward pass, and the optimisation barriers cost ~30 MiB.)
+    inputs, and the backward pass relinearises it step by step: the same
+    derivative, compiled in less memory. (``prevent_cse=False``: inside a scan CSE
+    cannot merge the recomputation into the forward pass, and the optimisation
+    barriers would cost compile memory.)
     """
     g, start, fields, window, exposure, exposure_window, local = _open(line, layout, state)
 
@@ -394,8 +393,9 @@ def rate_weighted_point(line: Line, frame: Frame, tip, x_dep, ride):
     :func:`_decay`), so the deposit is front-loaded: for a ride linear in t its
     weighted mean sits at the fraction m(z) = 1/z − 1/(e^z − 1) of the way
     (1/2 for z → 0) instead of at half. Without it a tip landing on fresh material
-    at vτ/σ below the step put the whole new pit half a ride too far ahead: at
-    vτ/σ = 0.01, Δs σ/5, λ and A were 0.5 % and 0.6 % off (now 0.01 %).
+    at vτ/σ below the step put the whole new pit half a ride too far ahead, a
+    first-order error in the step (tests/test_viscoplastic.py holds the default
+    step to the converged one at vτ/σ = 0.01).
     """
     _, z = _decay(line, frame, tip, ride)
     live = z > 1e-3
