@@ -279,12 +279,17 @@ def close(a, b, atol=0.0) -> bool:
     return math.isclose(a, b, rel_tol=RTOL, abs_tol=atol)
 
 
-@pytest.mark.skipif(not (ROOT / "notebooks" / "explore.ipynb").exists(), reason="no explorer notebook")
-def test_explore_callback_matches_the_command_line(clean_environment):
+def explore_report() -> dict:
+    """The JSON the explorer's last cell prints after ``EXPLORE_CHECK `` (its callbacks' results), fresh run."""
     _, fresh = executed(ROOT / "notebooks" / "explore.ipynb")
     text = stdout_of(fresh.cells[-1])
     line = next(line for line in text.splitlines() if line.startswith("EXPLORE_CHECK "))
-    report = json.loads(line[len("EXPLORE_CHECK "):])
+    return json.loads(line[len("EXPLORE_CHECK "):])
+
+
+@pytest.mark.skipif(not (ROOT / "notebooks" / "explore.ipynb").exists(), reason="no explorer notebook")
+def test_explore_callback_matches_the_command_line(clean_environment):
+    report = explore_report()
     assert len(report["results"]) == len(EXPLORE_SETTINGS)
     problems = []
     for entry in report["results"]:
@@ -317,10 +322,7 @@ def cli_raster_record(setting: dict, length_um: float) -> dict:
 
 @pytest.mark.skipif(not (ROOT / "notebooks" / "explore.ipynb").exists(), reason="no explorer notebook")
 def test_explore_raster_callback_matches_the_command_line(clean_environment):
-    _, fresh = executed(ROOT / "notebooks" / "explore.ipynb")
-    text = stdout_of(fresh.cells[-1])
-    line = next(line for line in text.splitlines() if line.startswith("EXPLORE_CHECK "))
-    report = json.loads(line[len("EXPLORE_CHECK "):])
+    report = explore_report()
     assert len(report["raster"]) == len(EXPLORE_RASTER_SETTINGS)
     problems = []
     for entry in report["raster"]:
