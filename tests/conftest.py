@@ -37,3 +37,20 @@ def converged_reference():
         return cache[key]
 
     return run
+
+
+@pytest.fixture(scope="module", autouse=True)
+def _release_compiled_programs():
+    """Drop JAX's compiled programs after each test module.
+
+    One serial pytest process compiles hundreds of distinct programs (every solver configuration,
+    line length and batch shape the suite touches); kept for the whole session they grow the process
+    until XLA's compiler aborts on a 24 GB machine. Modules rarely share a program, so clearing between
+    modules costs little recompilation and bounds the memory of the run."""
+    yield
+    import gc
+
+    import jax
+
+    jax.clear_caches()
+    gc.collect()
