@@ -45,3 +45,20 @@ def test_gradients_respect_exact_symmetries(jacobian_at_3a):
 
 # AD against converged finite differences on the paper's 10 µm line, entry by entry of the
 # README's gradient table: tests/test_claims_gradients.py.
+
+
+def test_gradient_compiled_with_the_legacy_emitters_is_the_same():
+    """docs/sections/speed.md's recipe for a gradient compiled in less memory: the same gradient."""
+    solver = rj.SmoothTracker()
+    layout = rj.layout_for(60.0, solver)
+
+    def amplitude(log_n0):
+        scene = rj.make_scene(N0_J_s=jnp.exp(log_n0), length_um=3.0)
+        return rj.observables(rj.simulate(scene, solver, layout=layout)).smooth_amplitude_nm
+
+    x = jnp.log(jnp.asarray(0.6e-12))
+    f = jax.value_and_grad(amplitude)
+    default = jax.jit(f)(x)
+    legacy = jax.jit(f, compiler_options={"xla_cpu_use_fusion_emitters": False})(x)
+    assert np.isfinite(float(default[1])) and abs(float(default[1])) > 0.1
+    np.testing.assert_allclose(np.asarray(legacy), np.asarray(default), rtol=1e-4)
