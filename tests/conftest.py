@@ -44,9 +44,10 @@ def _release_compiled_programs():
     """Drop JAX's compiled programs after each test module.
 
     One serial pytest process compiles hundreds of distinct programs (every solver configuration,
-    line length and batch shape the suite touches); kept for the whole session they grow the process
-    until XLA's compiler aborts on a 24 GB machine. Modules rarely share a program, so clearing between
-    modules costs little recompilation and bounds the memory of the run."""
+    line length and batch shape the suite touches), and each compiled program keeps its code mapped
+    in memory. Kept for the whole session, the mappings and the memory grew until XLA's compiler
+    aborted part-way through CI. Modules rarely share a program, so clearing between modules costs
+    little recompilation and bounds what one process holds to one module's programs."""
     yield
     import gc
 
