@@ -1,3 +1,4 @@
+import gc
 import pathlib
 import sys
 
@@ -49,9 +50,7 @@ def _release_compiled_programs():
     aborted part-way through CI. Modules rarely share a program, so clearing between modules costs
     little recompilation and bounds what one process holds to one module's programs."""
     yield
-    import gc
-
-    import jax
+    import jax  # (at first use, as the rj fixture imports rippljax)
 
     jax.clear_caches()
     gc.collect()

@@ -8,6 +8,8 @@ import pytest
 import rippljax as rj
 
 PARAMS = ("N_nm_s", "N0_J_s", "k_N_m", "v_um_s", "sigma_nm")
+#: Figure 3(a) in log parameters (the order of PARAMS).
+AT_3A = jnp.log(jnp.array([100.0, 0.6e-12, 2.0, 10.0, 50.0]))
 
 
 def smooth_observables(log_params, solver, layout):
@@ -20,9 +22,8 @@ def smooth_observables(log_params, solver, layout):
 def jacobian_at_3a():
     solver = rj.SmoothTracker()
     layout = rj.layout_for(200.0, solver)
-    x = jnp.log(jnp.array([100.0, 0.6e-12, 2.0, 10.0, 50.0]))
     f = lambda x: smooth_observables(x, solver, layout)
-    return f(x), jax.jacfwd(f)(x), jax.jacrev(f)(x)
+    return f(AT_3A), jax.jacfwd(f)(AT_3A), jax.jacrev(f)(AT_3A)
 
 
 def test_gradients_finite_and_modes_agree(jacobian_at_3a):
@@ -43,22 +44,19 @@ def test_gradients_respect_exact_symmetries(jacobian_at_3a):
     assert abs(dN[0]) < 1e-4 * value[0]
 
 
+def test_gradient_compiled_with_the_legacy_emitters_is_the_same(jacobian_at_3a):
+    """docs/sections/speed.md's recipe for a gradient compiled in less memory: the same gradient."""
+    _, _, rev = jacobian_at_3a
+    solver = rj.SmoothTracker()
+    layout = rj.layout_for(200.0, solver)
+    f = jax.jacrev(lambda x: smooth_observables(x, solver, layout))
+    legacy = jax.jit(f, compiler_options={"xla_cpu_use_fusion_emitters": False})(AT_3A)
+    # the smooth A's row (dλ/d ln N is zero by symmetry, so λ's row has no relative scale)
+    legacy_A, default_A = np.asarray(legacy)[1], np.asarray(rev)[1]
+    assert np.all(np.isfinite(legacy_A)) and abs(default_A[1]) > 0.1
+    np.testing.assert_allclose(legacy_A, default_A, rtol=1e-4)
+
+
 # AD against converged finite differences on the paper's 10 µm line, entry by entry of the
 # README's gradient table: tests/test_claims_gradients.py.
 
-
-def test_gradient_compiled_with_the_legacy_emitters_is_the_same():
-    """docs/sections/speed.md's recipe for a gradient compiled in less memory: the same gradient."""
-    solver = rj.SmoothTracker()
-    layout = rj.layout_for(60.0, solver)
-
-    def amplitude(log_n0):
-        scene = rj.make_scene(N0_J_s=jnp.exp(log_n0), length_um=3.0)
-        return rj.observables(rj.simulate(scene, solver, layout=layout)).smooth_amplitude_nm
-
-    x = jnp.log(jnp.asarray(0.6e-12))
-    f = jax.value_and_grad(amplitude)
-    default = jax.jit(f)(x)
-    legacy = jax.jit(f, compiler_options={"xla_cpu_use_fusion_emitters": False})(x)
-    assert np.isfinite(float(default[1])) and abs(float(default[1])) > 0.1
-    np.testing.assert_allclose(np.asarray(legacy), np.asarray(default), rtol=1e-4)
