@@ -44,3 +44,40 @@ def test_criterion_constant_is_kernel_curvature():
     assert float(rj.kernel(0.3, 0.5)) == pytest.approx(S(0.3), rel=1e-6)
     assert rj.kernel_curvature_at_centre(0.5) == pytest.approx(fd, rel=1e-5)
     assert rj.kernel_curvature_at_centre(0.5) == pytest.approx(1.406, abs=5e-4)
+
+
+def _spread_kernel_by_quadrature(u, alpha, v):
+    """S′ and S″ convolved with a Gaussian of variance v, by quadrature of the closed-form derivatives."""
+    def d(order, x):
+        g = lambda y: math.exp(-y * y / 2)
+        h = {1: lambda y: -y, 2: lambda y: y * y - 1}[order]
+        return -h(x) * g(x) + alpha * (h(x - 2) * g(x - 2) + h(x + 2) * g(x + 2))
+
+    w = lambda y: math.exp(-y * y / (2 * v)) / math.sqrt(2 * math.pi * v)
+    return tuple(integrate.quad(lambda y: d(k, u - y) * w(y), -12 * math.sqrt(v), 12 * math.sqrt(v))[0] for k in (1, 2))
+
+
+@pytest.mark.parametrize("v", [0.003, 0.05, 0.4])
+def test_spread_kernel_is_the_kernel_convolved_with_the_spread(v):
+    with jax.enable_x64(True):
+        for u in (-3.1, -0.7, 0.0, 0.45, 2.2, 5.0):
+            got = kernel_d1_d2(jnp.float64(u), 0.5, jnp.float64(v))
+            np.testing.assert_allclose([float(g) for g in got], _spread_kernel_by_quadrature(u, 0.5, v), rtol=1e-8, atol=1e-10)
+
+
+@pytest.mark.parametrize("spread", [None, 0.02])
+def test_kernel_derivative_is_the_central_difference(spread):
+    # the custom JVP (tangents from the higher derivatives and the heat equation) against
+    # central differences of the kernel's own value, forward and reverse mode, float64
+    with jax.enable_x64(True):
+        u0 = jnp.linspace(-6.0, 6.0, 41)
+
+        def f(p):  # p = (shift of u, α, v): every argument moves
+            u = u0 * (1.0 + 0.1 * p[0]) + p[0]
+            return jnp.concatenate(kernel_d1_d2(u, p[1], None if spread is None else p[2]))
+
+        p = jnp.array([0.3, 0.37, 0.0 if spread is None else spread])
+        h = 1e-6
+        fd = jnp.stack([(f(p.at[i].add(h)) - f(p.at[i].add(-h))) / (2 * h) for i in range(3)], axis=1)
+        for jac in (jax.jacfwd(f)(p), jax.jacrev(f)(p)):
+            np.testing.assert_allclose(jac, fd, rtol=1e-6, atol=1e-8)

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import math
 
+import jax
 import jax.numpy as jnp
 
 #: Distance (in σ) from the tip at which deposits are cut: the pile-up lobes (2σ off centre) are
@@ -48,28 +49,98 @@ def kernel(u, alpha):
 def kernel_d1_d2(u, alpha, spread=None):
     """First and second derivatives S'(u), S''(u), sharing the three exponentials.
 
-    spread: a variance v (σ²) over which the deposit point is spread; the kernel is
-    then convolved with a Gaussian of that variance, i.e. each g becomes
-    g_v(u) = (1 + v)^(-1/2) exp(-u²/(2(1 + v))) (a kernel of Gaussians stays one).
+    Arguments:
+        u: positions (σ) from the deposit's centre.
+        alpha: the pile-up factor α.
+        spread: a variance v (σ²) over which the deposit point is spread, or None;
+            the kernel is then convolved with a Gaussian of that variance, i.e. each
+            g becomes g_v(u) = (1 + v)^(-1/2) exp(-u²/(2(1 + v))) (a kernel of
+            Gaussians stays one).
+
+    Returns:
+        (S', S'') at ``u``.
+
+    Its derivative is given in closed form too (a custom JVP): d/du moves each
+    derivative one order up, and d/dv is half of two orders up (the Gaussian of
+    variance 1 + v solves the heat equation ∂g_v/∂v = ½ ∂²g_v/∂u²), so the
+    tangents reuse the three exponentials. Autodiff through the exponentials'
+    arguments gives the same numbers by a longer program, which a gradient's
+    compilation pays for in memory (``benchmarks/line_probe.py grad``).
     """
-    um, up = u - 2.0, u + 2.0
     if spread is None:
-        g0 = jnp.exp(-0.5 * u * u)
-        gm = jnp.exp(-0.5 * um * um)
-        gp = jnp.exp(-0.5 * up * up)
+        return _kernel_d1_d2(u, alpha)
+    return _spread_kernel_d1_d2(u, alpha, spread)
+
+
+def _gaussians(u, w):
+    """(u − 2, u + 2, g_v(u), g_v(u − 2), g_v(u + 2)), w = 1/(1 + v); w None: no spread (v = 0)."""
+    um, up = u - 2.0, u + 2.0
+    if w is None:
+        return um, up, jnp.exp(-0.5 * u * u), jnp.exp(-0.5 * um * um), jnp.exp(-0.5 * up * up)
+    c = jnp.sqrt(w)
+    return um, up, c * jnp.exp(-0.5 * w * u * u), c * jnp.exp(-0.5 * w * um * um), c * jnp.exp(-0.5 * w * up * up)
+
+
+def _first_two(u, alpha, w):
+    """(S_v', S_v''): the kernel's value, the same arithmetic with and without differentiation."""
+    um, up, g0, gm, gp = _gaussians(u, w)
+    if w is None:
         # g' = -u g, g'' = (u² - 1) g
         d1 = u * g0 - alpha * (um * gm + up * gp)
         d2 = -(u * u - 1.0) * g0 + alpha * ((um * um - 1.0) * gm + (up * up - 1.0) * gp)
         return d1, d2
-    w = 1.0 / (1.0 + spread)
-    c = jnp.sqrt(w)
-    g0 = c * jnp.exp(-0.5 * w * u * u)
-    gm = c * jnp.exp(-0.5 * w * um * um)
-    gp = c * jnp.exp(-0.5 * w * up * up)
     # g_v' = -w u g_v, g_v'' = w (w u² - 1) g_v
     d1 = w * (u * g0 - alpha * (um * gm + up * gp))
     d2 = -w * (w * u * u - 1.0) * g0 + alpha * w * ((w * um * um - 1.0) * gm + (w * up * up - 1.0) * gp)
     return d1, d2
+
+
+def _higher(u, alpha, w):
+    """The third and fourth derivatives of S_v and the α-derivatives of the first two, for the tangents.
+
+    S = -g(u) + α(g(u - 2) + g(u + 2)); g_v^(k)/g_v is w(w x² - 1) for k = 2,
+    w² x (3 - w x²) for k = 3 and w² (w² x⁴ - 6 w x² + 3) for k = 4.
+    """
+    um, up, g0, gm, gp = _gaussians(u, w)
+    w = 1.0 if w is None else w
+
+    def ratios(x):  # g_v^(k)/g_v for k = 2, 3, 4
+        wx2 = w * x * x
+        return w * (wx2 - 1.0), w * w * x * (3.0 - wx2), w * w * (wx2 * wx2 - 6.0 * wx2 + 3.0)
+
+    (_, c3, c4), (m2, m3, m4), (p2, p3, p4) = ratios(u), ratios(um), ratios(up)
+    d3 = -c3 * g0 + alpha * (m3 * gm + p3 * gp)
+    d4 = -c4 * g0 + alpha * (m4 * gm + p4 * gp)
+    return d3, d4, -w * (um * gm + up * gp), m2 * gm + p2 * gp
+
+
+@jax.custom_jvp
+def _kernel_d1_d2(u, alpha):
+    return _first_two(u, alpha, None)
+
+
+@_kernel_d1_d2.defjvp
+def _kernel_d1_d2_jvp(primals, tangents):
+    u, alpha = primals
+    du, dalpha = tangents
+    d1, d2 = _first_two(u, alpha, None)
+    d3, _, a1, a2 = _higher(u, alpha, None)
+    return (d1, d2), (d2 * du + a1 * dalpha, d3 * du + a2 * dalpha)
+
+
+@jax.custom_jvp
+def _spread_kernel_d1_d2(u, alpha, spread):
+    return _first_two(u, alpha, 1.0 / (1.0 + spread))
+
+
+@_spread_kernel_d1_d2.defjvp
+def _spread_kernel_d1_d2_jvp(primals, tangents):
+    u, alpha, spread = primals
+    du, dalpha, dspread = tangents
+    w = 1.0 / (1.0 + spread)
+    d1, d2 = _first_two(u, alpha, w)
+    d3, d4, a1, a2 = _higher(u, alpha, w)
+    return (d1, d2), (d2 * du + 0.5 * d3 * dspread + a1 * dalpha, d3 * du + 0.5 * d4 * dspread + a2 * dalpha)
 
 
 def kernel_curvature_at_centre(alpha) -> float:

@@ -47,7 +47,21 @@ def newton_bracketed(Pw, Qw, xa, dx, target, lo, hi, guess, iterations):
         tol = 4 * eps * (1.0 + jnp.abs(x))
         ok = (fp > 0) & (step >= lo - tol) & (step <= hi + tol)
         x = jnp.where(ok, jnp.clip(step, lo, hi), 0.5 * (lo + hi))
-    return x
+    return computed_once(x, dx)
+
+
+def computed_once(x, scale):
+    """``x`` divided by an exact 1 (``scale``/``scale``, without gradient) that XLA cannot see through.
+
+    XLA counts a division as expensive, so it computes the quotient once and hands
+    it to every consumer instead of fusing a copy of the whole chain that made x
+    (here a root search of a dozen Hermite evaluations) into each one. A gradient's
+    backward pass recomputes the step and consumes each root in many places; with
+    the copies its program was longer, and compiling it took more memory.
+    ``scale`` is any nonzero finite number in the computation (the grid spacing).
+    """
+    s = lax.stop_gradient(scale)
+    return x / (s / s)
 
 
 @jax.custom_jvp
