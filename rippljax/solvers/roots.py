@@ -55,10 +55,12 @@ def computed_once(x, scale):
 
     XLA counts a division as expensive, so it computes the quotient once and hands
     it to every consumer instead of fusing a copy of the whole chain that made x
-    (here a root search of a dozen Hermite evaluations) into each one. A gradient's
-    backward pass recomputes the step and consumes each root in many places; with
-    the copies its program was longer, and compiling it took more memory.
-    ``scale`` is any nonzero finite number in the computation (the grid spacing).
+    (a root search of a dozen Hermite evaluations, say) into each one. A
+    gradient's backward pass recomputes the step and consumes a root, the step's
+    length and its fold instant θ in many places; with the copies its program was
+    longer, and compiling it took more memory. The value (and its tangent) is x's
+    exactly. ``scale`` is any nonzero finite number in the computation (the grid
+    spacing).
     """
     s = lax.stop_gradient(scale)
     return x / (s / s)

@@ -36,7 +36,8 @@ from . import tracking
 from .base import AbstractTipSolver, Line
 from .hermite import hermite
 from .layout import MIN_FOLD_SPACING, Layout, line_layout, whole_chunks
-from .roots import fold_ahead, implicit_fold, implicit_root, landing_point, mean_offset, newton_bracketed, polish_fold
+from .roots import (computed_once, fold_ahead, implicit_fold, implicit_root, landing_point, mean_offset, newton_bracketed,
+                    polish_fold)
 from .slips import MIN_SLIP
 
 #: Shortest jump (σ) at which a slipping step ends at the fold instant. A fold whose
@@ -140,6 +141,7 @@ class SmoothTracker(AbstractTipSolver):
         # and at most a ride of about RIDE_MAX where the branch is flat
         slope_tip = 1.0 + hermite(P, Q, origin, dx, tip)[1]
         ds_n = jnp.minimum(ds_n, jnp.maximum(RIDE_MAX * slope_tip, GRADE_FLOOR * f.ds))
+        ds_n = computed_once(ds_n, dx)  # (the step's length and θ have many consumers; see computed_once)
         s1 = s0 + ds_n
 
         # 3. the deposit point: the ride predicted with the deposit at the tip, then the
@@ -212,7 +214,7 @@ class _FoldTest(eqx.Module):
         # θ < 0: the fold was passed just before s0 (a missed fold): the slip moves back
         # into the last step, with a negative deposit undoing the excess on the old
         # branch. (θ clipped at 0 pinned such slips to the step boundary, a kink.)
-        return jnp.clip(theta, -1.0, 1.0)
+        return computed_once(jnp.clip(theta, -1.0, 1.0), self.dx)
 
     def __call__(self, S1, S2, refine: bool):
         """(fold, x_fold, θ). With ``refine`` the fold point is moved to the fold of the fields at
