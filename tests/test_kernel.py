@@ -62,7 +62,8 @@ def test_spread_kernel_is_the_kernel_convolved_with_the_spread(v):
     with jax.enable_x64(True):
         for u in (-3.1, -0.7, 0.0, 0.45, 2.2, 5.0):
             got = kernel_d1_d2(jnp.float64(u), 0.5, jnp.float64(v))
-            np.testing.assert_allclose([float(g) for g in got], _spread_kernel_by_quadrature(u, 0.5, v), rtol=1e-8, atol=1e-10)
+            want = _spread_kernel_by_quadrature(u, 0.5, v)
+            np.testing.assert_allclose([float(g) for g in got], want, rtol=1e-8, atol=1e-10)
 
 
 @pytest.mark.parametrize("spread", [None, 0.02])
