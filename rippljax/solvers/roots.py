@@ -19,10 +19,11 @@ from ..model.kernel import kernel_d1_d2
 from .hermite import hermite
 
 
-def newton_bracketed(Pw, Qw, xa, dx, target, lo, hi, guess, iterations):
+def newton_bracketed(Pw, Qw, xa, dx, target, lo, hi, guess, iterations, once=False):
     """Root of ξ + P(ξ) = target in [lo, hi] (f(lo) <= 0 <= f(hi)); Newton, bisection if it strays.
 
-    Runs without gradients: the caller attaches the implicit derivative.
+    Runs without gradients: the caller attaches the implicit derivative. With
+    ``once`` the root is :func:`computed_once` (for a step that is differentiated).
 
     A Newton step that leaves the bracket by rounding only (a few ulps) is
     clipped to it, not replaced by a bisection. At a converged iterate that has
@@ -47,23 +48,26 @@ def newton_bracketed(Pw, Qw, xa, dx, target, lo, hi, guess, iterations):
         tol = 4 * eps * (1.0 + jnp.abs(x))
         ok = (fp > 0) & (step >= lo - tol) & (step <= hi + tol)
         x = jnp.where(ok, jnp.clip(step, lo, hi), 0.5 * (lo + hi))
-    return computed_once(x, dx)
+    return computed_once(x, dx) if once else x
 
 
 def computed_once(x, scale):
-    """``x`` divided by an exact 1 (``scale``/``scale``, without gradient) that XLA cannot see through.
+    """``x`` divided by 1 (``max(scale/scale, 1)``, without gradient) in a form XLA cannot see through.
 
     XLA counts a division as expensive, so it computes the quotient once and hands
     it to every consumer instead of fusing a copy of the whole chain that made x
     (a root search of a dozen Hermite evaluations, say) into each one. A
     gradient's backward pass recomputes the step and consumes a root, the step's
     length and its fold instant θ in many places; with the copies its program was
-    longer, and compiling it took more memory. The value (and its tangent) is x's
-    exactly. ``scale`` is any nonzero finite number in the computation (the grid
-    spacing).
+    longer, and compiling it took more memory. The solvers use it only in the
+    step a derivative sees (``Frame.for_derivative``): x/1 is x, but the changed
+    fusion rounds the step's other arithmetic differently, and a forward line
+    keeps the arithmetic it had. (The divisor is not a bare ``scale/scale``, which
+    XLA's simplifier rewrites as x·scale/scale, not exact.) ``scale``: any
+    nonzero finite number in the computation (the grid spacing).
     """
     s = lax.stop_gradient(scale)
-    return x / (s / s)
+    return x / jnp.maximum(s / s, 1.0)
 
 
 @jax.custom_jvp
@@ -193,7 +197,7 @@ def polish_fold(Pw, Qw, xa, dx, x, lo, hi, Pb=None, Qb=None, weight=None):
     return jnp.clip(x - (1.0 + dp) / jnp.where(d2p < 0, d2p, -1.0), lo, hi)
 
 
-def landing_point(Pw, Qw, xa, dx, xn, target, after, idx, iterations):
+def landing_point(Pw, Qw, xa, dx, xn, target, after, idx, iterations, once=False):
     """Where φ next rises through ``target`` beyond ``after``; ξ = target if past the window."""
     phi = xn + Pw
     phi_prev = jnp.concatenate([phi[:1], phi[:-1]])
@@ -210,7 +214,7 @@ def landing_point(Pw, Qw, xa, dx, xn, target, after, idx, iterations):
     guess = lo + (hi - lo) * f0 / jnp.where(f0 - f1 != 0, f0 - f1, -1.0)
     x_hat = newton_bracketed(
         lax.stop_gradient(Pw), lax.stop_gradient(Qw), lax.stop_gradient(xa), lax.stop_gradient(dx),
-        lax.stop_gradient(target), lo, hi, guess, iterations,
+        lax.stop_gradient(target), lo, hi, guess, iterations, once,
     )
     x_hat = lax.stop_gradient(x_hat)
     inside = implicit_root(Pw, Qw, xa, dx, x_hat, target)

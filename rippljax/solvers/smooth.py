@@ -36,8 +36,8 @@ from . import tracking
 from .base import AbstractTipSolver, Line
 from .hermite import hermite
 from .layout import MIN_FOLD_SPACING, Layout, line_layout, whole_chunks
-from .roots import (computed_once, fold_ahead, implicit_fold, implicit_root, landing_point, mean_offset, newton_bracketed,
-                    polish_fold)
+from .roots import (computed_once, fold_ahead, implicit_fold, implicit_root, landing_point, mean_offset,
+                    newton_bracketed, polish_fold)
 from .slips import MIN_SLIP
 
 #: Shortest jump (σ) at which a slipping step ends at the fold instant. A fold whose
@@ -123,7 +123,9 @@ class SmoothTracker(AbstractTipSolver):
         # 1. the fold of the branch the tip rides, and the tip's equilibrium on it; if the
         #    branch has already vanished the bracket pins the tip at the fold
         found_now, x_fold_now = fold_ahead(sg(P), sg(Q), origin, sg(dx), guess, idx)
-        tip_hat = newton_bracketed(sg(P), sg(Q), origin, sg(dx), sg(s0), guess - 2 * sg(dx), x_fold_now, guess, iters)
+        once = f.for_derivative  # (roots, the step's length and θ: see roots.computed_once)
+        tip_hat = newton_bracketed(sg(P), sg(Q), origin, sg(dx), sg(s0), guess - 2 * sg(dx), x_fold_now, guess, iters,
+                                   once)
         tip = implicit_root(P, Q, origin, dx, tip_hat, s0)
         # A fold the last step's prediction just missed: the branch is gone at s0 and the
         # tip sits at its fold (no root, so no implicit tangent); θ < 0 below then moves
@@ -141,7 +143,7 @@ class SmoothTracker(AbstractTipSolver):
         # and at most a ride of about RIDE_MAX where the branch is flat
         slope_tip = 1.0 + hermite(P, Q, origin, dx, tip)[1]
         ds_n = jnp.minimum(ds_n, jnp.maximum(RIDE_MAX * slope_tip, GRADE_FLOOR * f.ds))
-        ds_n = computed_once(ds_n, dx)  # (the step's length and θ have many consumers; see computed_once)
+        ds_n = computed_once(ds_n, dx) if once else ds_n
         s1 = s0 + ds_n
 
         # 3. the deposit point: the ride predicted with the deposit at the tip, then the
@@ -149,7 +151,7 @@ class SmoothTracker(AbstractTipSolver):
         rate = tracking.rate_factor(line, f, tip, ds_n)  # the viscoplastic factor (None: constant rate)
         growth = line.Gamma if rate is None else line.Gamma * rate
         S1, S2 = tracking.kernel_at(f, line.alpha, tip)
-        test = _FoldTest(P, Q, origin, dx, idx, growth, ds_n, s0, s1, tip_hat)
+        test = _FoldTest(P, Q, origin, dx, idx, growth, ds_n, s0, s1, tip_hat, once)
         fold, x_fold, theta = test(S1, S2, refine=False)
         x_dep, spread = _mean_deposit_point(test, S1, S2, fold, x_fold, theta, tip, line.alpha, iters)
         # a decaying rate front-loads the deposit over the ride (the exposure stays at x_dep)
@@ -160,7 +162,7 @@ class SmoothTracker(AbstractTipSolver):
         # 4. the end of the step: on the branch, or the fold instant and the landing point
         s_star = s0 + theta * ds_n
         P_star, Q_star, stay_hat = test.end_root(S1, S2, theta, x_fold, iters)
-        landing = landing_point(P_star, Q_star, origin, dx, f.xn, s_star, x_fold, idx, iters)
+        landing = landing_point(P_star, Q_star, origin, dx, f.xn, s_star, x_fold, idx, iters, once)
         next_tip = jnp.where(fold, sg(landing), stay_hat)
         # A step that slips ends at the fold instant (θ of the step) and the next starts
         # there; a near-tangency fold (see MIN_RESTART_JUMP) takes the whole step.
@@ -197,6 +199,7 @@ class _FoldTest(eqx.Module):
     s0: object
     s1: object
     tip_hat: object
+    once: bool = eqx.field(static=True, default=False)  # θ and the roots computed once (a derivative's step)
 
     def end_fields(self, S1, S2, theta=None):
         grow = self.Gamma * self.ds_n if theta is None else theta * self.Gamma * self.ds_n
@@ -214,7 +217,8 @@ class _FoldTest(eqx.Module):
         # θ < 0: the fold was passed just before s0 (a missed fold): the slip moves back
         # into the last step, with a negative deposit undoing the excess on the old
         # branch. (θ clipped at 0 pinned such slips to the step boundary, a kink.)
-        return computed_once(jnp.clip(theta, -1.0, 1.0), self.dx)
+        theta = jnp.clip(theta, -1.0, 1.0)
+        return computed_once(theta, self.dx) if self.once else theta
 
     def __call__(self, S1, S2, refine: bool):
         """(fold, x_fold, θ). With ``refine`` the fold point is moved to the fold of the fields at
@@ -240,7 +244,7 @@ class _FoldTest(eqx.Module):
         slope = 1.0 + hermite(P_star, Q_star, self.origin, self.dx, self.tip_hat)[1]
         predicted = self.tip_hat + self.ds_n / jnp.maximum(sg(slope), 1e-6)
         stay_hat = newton_bracketed(sg(P_star), sg(Q_star), self.origin, sg(self.dx), sg(self.s1), self.tip_hat, hi,
-                                    predicted, iterations)
+                                    predicted, iterations, self.once)
         return P_star, Q_star, stay_hat
 
 

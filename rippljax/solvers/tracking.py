@@ -105,7 +105,9 @@ class Frame(NamedTuple):
     step; s0: the support at the step's start; support: the same from the
     line's start; ds: the full support step; ds_n: this step's (cut at the
     line's end); exposure_window: the exposure on this window (None without a
-    viscoplastic rate).
+    viscoplastic rate); for_derivative: whether the step is the one a derivative
+    sees (:func:`_flat_step`), in which the tracker computes its roots, step length
+    and fold instant once (:func:`~rippljax.solvers.roots.computed_once`).
     """
 
     P: jax.Array
@@ -123,6 +125,7 @@ class Frame(NamedTuple):
     ds: jax.Array
     ds_n: jax.Array
     exposure_window: Fields | None = None
+    for_derivative: bool = False
 
 
 def init(line: Line, layout: Layout) -> TrackerState:
@@ -286,7 +289,8 @@ def _flat_step(on_window, layout: Layout, line: Line, state: TrackerState):
 
     @functools.partial(jax.checkpoint, prevent_cse=False)
     def on_frame(line, local, g, start, window, exposure_window):
-        return on_window(line, local, open_frame(line, layout, local, g, start, window, exposure_window))
+        frame = open_frame(line, layout, local, g, start, window, exposure_window, for_derivative=True)
+        return on_window(line, local, frame)
 
     new, record = on_frame(line, local, g, start, window, exposure_window)
     return dataclasses.replace(new, fields=fields, exposure=exposure), record
@@ -314,7 +318,7 @@ def _skipped_record(line: Line, state: TrackerState) -> StepRecord | None:
 
 
 def open_frame(line: Line, layout: Layout, state: TrackerState, g: Grid, start, window: Fields,
-               exposure_window: Fields | None) -> Frame:
+               exposure_window: Fields | None, for_derivative: bool = False) -> Frame:
     """This step's :class:`Frame`: the window at node ``start``, the support measured from it."""
     shift = (state.window_start - start).astype(g.dx.dtype) * g.dx
     # n·Δs − a·dx without rounding the two products (each ~L; see the module docstring)
@@ -341,6 +345,7 @@ def open_frame(line: Line, layout: Layout, state: TrackerState, g: Grid, start, 
         ds=g.ds,
         ds_n=jnp.clip(line.length - s_abs, 0.0, g.ds),
         exposure_window=exposure_window,
+        for_derivative=for_derivative,
     )
 
 
