@@ -62,9 +62,10 @@ def computed_once(x, scale):
     longer, and compiling it took more memory. The solvers use it only in the
     step a derivative sees (``Frame.for_derivative``): x/1 is x, but the changed
     fusion rounds the step's other arithmetic differently, and a forward line
-    keeps the arithmetic it had. (The divisor is not a bare ``scale/scale``, which
-    XLA's simplifier rewrites as x·scale/scale, not exact.) ``scale``: any
-    nonzero finite number in the computation (the grid spacing).
+    keeps the arithmetic it had. (The divisor is not a bare ``scale/scale``: XLA's
+    simplifier may rewrite x/(s/s) as x·s/s, which rounds, and with it the values
+    moved further.) ``scale``: any nonzero finite number in the computation (the
+    grid spacing).
     """
     s = lax.stop_gradient(scale)
     return x / jnp.maximum(s / s, 1.0)
