@@ -73,64 +73,62 @@ def kernel_d1_d2(u, alpha, spread=None):
 
 
 def _gaussians(u, w):
-    """(u − 2, u + 2, g_v(u), g_v(u − 2), g_v(u + 2)), w = 1/(1 + v); w None: no spread (v = 0)."""
+    """(u − 2, u + 2, g_v(u), g_v(u − 2), g_v(u + 2)) for w = 1/(1 + v).
+
+    ``w`` is the Python number 1.0 without a spread: every factor w (and √w) is
+    then an exact 1, so the values are those of the plain kernel's formulas.
+    """
     um, up = u - 2.0, u + 2.0
-    if w is None:
-        return um, up, jnp.exp(-0.5 * u * u), jnp.exp(-0.5 * um * um), jnp.exp(-0.5 * up * up)
     c = jnp.sqrt(w)
     return um, up, c * jnp.exp(-0.5 * w * u * u), c * jnp.exp(-0.5 * w * um * um), c * jnp.exp(-0.5 * w * up * up)
 
 
-def _first_two(u, alpha, w):
-    """(S_v', S_v''): the kernel's value, the same arithmetic with and without differentiation."""
-    um, up, g0, gm, gp = _gaussians(u, w)
-    if w is None:
-        # g' = -u g, g'' = (u² - 1) g
-        d1 = u * g0 - alpha * (um * gm + up * gp)
-        d2 = -(u * u - 1.0) * g0 + alpha * ((um * um - 1.0) * gm + (up * up - 1.0) * gp)
-        return d1, d2
-    # g_v' = -w u g_v, g_v'' = w (w u² - 1) g_v
+def _first_two(u, alpha, w, gaussians):
+    """(S_v', S_v''): g_v' = -w u g_v, g_v'' = w (w u² - 1) g_v."""
+    um, up, g0, gm, gp = gaussians
     d1 = w * (u * g0 - alpha * (um * gm + up * gp))
     d2 = -w * (w * u * u - 1.0) * g0 + alpha * w * ((w * um * um - 1.0) * gm + (w * up * up - 1.0) * gp)
     return d1, d2
 
 
-def _higher(u, alpha, w):
-    """The third and fourth derivatives of S_v and the α-derivatives of the first two, for the tangents.
+def _tangent_terms(u, alpha, w, gaussians, fourth: bool):
+    """S_v''' (and S_v'''' if ``fourth``), ∂S_v'/∂α and ∂S_v''/∂α, for the tangents.
 
     S = -g(u) + α(g(u - 2) + g(u + 2)); g_v^(k)/g_v is w(w x² - 1) for k = 2,
     w² x (3 - w x²) for k = 3 and w² (w² x⁴ - 6 w x² + 3) for k = 4.
     """
-    um, up, g0, gm, gp = _gaussians(u, w)
-    w = 1.0 if w is None else w
-
-    def ratios(x):  # g_v^(k)/g_v for k = 2, 3, 4
-        wx2 = w * x * x
-        return w * (wx2 - 1.0), w * w * x * (3.0 - wx2), w * w * (wx2 * wx2 - 6.0 * wx2 + 3.0)
-
-    (_, c3, c4), (m2, m3, m4), (p2, p3, p4) = ratios(u), ratios(um), ratios(up)
+    um, up, g0, gm, gp = gaussians
+    x2 = [w * x * x for x in (u, um, up)]
+    c3, m3, p3 = (w * w * x * (3.0 - wx2) for x, wx2 in zip((u, um, up), x2))
     d3 = -c3 * g0 + alpha * (m3 * gm + p3 * gp)
-    d4 = -c4 * g0 + alpha * (m4 * gm + p4 * gp)
-    return d3, d4, -w * (um * gm + up * gp), m2 * gm + p2 * gp
+    d4 = None
+    if fourth:
+        c4, m4, p4 = (w * w * (wx2 * wx2 - 6.0 * wx2 + 3.0) for wx2 in x2)
+        d4 = -c4 * g0 + alpha * (m4 * gm + p4 * gp)
+    a1 = -w * (um * gm + up * gp)
+    a2 = w * (x2[1] - 1.0) * gm + w * (x2[2] - 1.0) * gp
+    return d3, d4, a1, a2
 
 
 @jax.custom_jvp
 def _kernel_d1_d2(u, alpha):
-    return _first_two(u, alpha, None)
+    return _first_two(u, alpha, 1.0, _gaussians(u, 1.0))
 
 
 @_kernel_d1_d2.defjvp
 def _kernel_d1_d2_jvp(primals, tangents):
     u, alpha = primals
     du, dalpha = tangents
-    d1, d2 = _first_two(u, alpha, None)
-    d3, _, a1, a2 = _higher(u, alpha, None)
+    g = _gaussians(u, 1.0)
+    d1, d2 = _first_two(u, alpha, 1.0, g)
+    d3, _, a1, a2 = _tangent_terms(u, alpha, 1.0, g, fourth=False)
     return (d1, d2), (d2 * du + a1 * dalpha, d3 * du + a2 * dalpha)
 
 
 @jax.custom_jvp
 def _spread_kernel_d1_d2(u, alpha, spread):
-    return _first_two(u, alpha, 1.0 / (1.0 + spread))
+    w = 1.0 / (1.0 + spread)
+    return _first_two(u, alpha, w, _gaussians(u, w))
 
 
 @_spread_kernel_d1_d2.defjvp
@@ -138,8 +136,9 @@ def _spread_kernel_d1_d2_jvp(primals, tangents):
     u, alpha, spread = primals
     du, dalpha, dspread = tangents
     w = 1.0 / (1.0 + spread)
-    d1, d2 = _first_two(u, alpha, w)
-    d3, d4, a1, a2 = _higher(u, alpha, w)
+    g = _gaussians(u, w)
+    d1, d2 = _first_two(u, alpha, w, g)
+    d3, d4, a1, a2 = _tangent_terms(u, alpha, w, g, fourth=True)
     return (d1, d2), (d2 * du + 0.5 * d3 * dspread + a1 * dalpha, d3 * du + 0.5 * d4 * dspread + a2 * dalpha)
 
 
