@@ -71,7 +71,11 @@ import numpy as np
 __all__ = [
     "kernel",
     "kernel_derivative",
+    "reference_grid",
     "simulate_reference",
+    "raster_reference",
+    "raster_height_nm",
+    "image_observables",
     "height_nm",
     "observables",
     "alpha_3d",
@@ -234,10 +238,20 @@ def _fold_point(Wp, x, xi_pre, x_start, dx):
     return float(x[k] + dx * offset)
 
 
+def reference_grid(length_over_sigma, dx=1.0 / 25.0, margin=8.0):
+    """The nodes (units of sigma) of a line's grid: [-margin, L + margin] every dx.
+
+    The grid is symmetric about L/2 (node k <-> node n-1-k), which is what lets
+    a backward stroke be simulated as a forward one of the mirrored surface.
+    """
+    n_nodes = int(round((float(length_over_sigma) + 2.0 * margin) / dx)) + 1
+    return -float(margin) + dx * np.arange(n_nodes)
+
+
 def simulate_reference(Gamma, alpha=0.5, length_over_sigma=200.0,
                        dx=1.0 / 25.0, ds=1.0 / 100.0, margin=8.0,
                        window=10.0, scheme="trapezoid", locate_folds=True,
-                       bisect_iters=40):
+                       bisect_iters=40, initial=None):
     """Simulate one scan line of the dimensionless rippling model.
 
     Parameters
@@ -280,6 +294,12 @@ def simulate_reference(Gamma, alpha=0.5, length_over_sigma=200.0,
         and the rest of the step is simulated from there.
     bisect_iters : int
         Bisection iterations for the fold instant (2**-40 ds by default).
+    initial : (W, Wp) or None
+        The surface the line starts on, as U_int / (k sigma^2) and its
+        xi-derivative on the grid (``reference_grid``), e.g. what earlier
+        strokes left.  None: a flat start.  The tip is set down at xi = 0
+        with the support there and slides downhill into the nearest well
+        (the walk of ``_find_equilibrium``).
 
     Returns
     -------
@@ -310,10 +330,16 @@ def simulate_reference(Gamma, alpha=0.5, length_over_sigma=200.0,
 
     # Grid: node k at x_start + k*dx, covering [-margin, L + margin].
     x_start = -float(margin)
-    n_nodes = int(round((L + 2.0 * margin) / dx)) + 1
-    x = x_start + dx * np.arange(n_nodes)
+    x = reference_grid(L, dx, margin)
+    n_nodes = x.size
     W = np.zeros(n_nodes)
     Wp = np.zeros(n_nodes)
+    if initial is not None:
+        W0, Wp0 = (np.asarray(a, dtype=float) for a in initial)
+        if W0.shape != (n_nodes,) or Wp0.shape != (n_nodes,):
+            raise ValueError(f"initial: expected two arrays of {n_nodes} nodes (the grid), "
+                             f"got shapes {W0.shape} and {Wp0.shape}")
+        W[:], Wp[:] = W0, Wp0
     work = np.zeros(n_nodes)                  # scratch copy of Wp for bisection
 
     n_steps = int(round(L / ds))
@@ -334,7 +360,10 @@ def simulate_reference(Gamma, alpha=0.5, length_over_sigma=200.0,
         return lo, hi, S, Sp
 
     # Flat start: W = 0, support at 0, so phi(xi) = xi and the tip is at 0.
+    # Over an initial surface the tip set down at 0 slides downhill.
     xi0 = 0.0
+    if initial is not None:
+        xi0, _ = equilibrium(Wp, 0.0, 0.0)
     tip_hist[0] = xi0
 
     for n in range(n_steps):
@@ -520,3 +549,192 @@ def alpha_3d():
         return I_pit + alpha * I_ring
 
     return brentq(volume, 0.0, 1.0, xtol=1e-15, rtol=4 * np.finfo(float).eps)
+
+
+# ---------------------------------------------------------------------------
+# The separable raster (DESIGN.md section 8): a loop over lines and strokes
+# ---------------------------------------------------------------------------
+def _stroke_directions(pattern, line, retrace):
+    """The strokes of scan line ``line``, True for backward (-x).
+
+    raster: every line forwards; zigzag: odd lines backwards.  With a
+    retrace each line is ploughed back at once, in the other direction.
+    """
+    if pattern == "raster":
+        own = False
+    elif pattern == "zigzag":
+        own = line % 2 == 1
+    else:
+        raise ValueError(f"pattern: expected 'raster' or 'zigzag', got {pattern!r}")
+    return [own, not own] if retrace else [own]
+
+
+def raster_reference(Gamma, n_lines, spacing_over_sigma, pattern="raster",
+                     retrace=False, offsets_over_sigma=None, alpha=0.5,
+                     length_over_sigma=100.0, dx=1.0 / 25.0, ds=1.0 / 100.0,
+                     margin=8.0, transverse_width=1.0):
+    """Simulate an image of ``n_lines`` parallel lines, the separable model.
+
+    Line m lies at y_m = m * Delta y and ploughs with a deposit that is the
+    1-D kernel times exp(-(y - y_m)^2 / (2 (transverse_width sigma)^2)), so
+    the surface along line m's axis is
+
+        W(x, y_m) = sum_j  w(m - j) H_j(x),
+        w(d) = exp(-(d Delta y)^2 / (2 transverse_width^2 sigma^2)),
+
+    with H_j the 1-D deposit line j made (all its strokes).  Lines are
+    scanned in order; each line's strokes (see ``_stroke_directions``) start
+    from what every earlier line left along its axis: every earlier line,
+    not a truncated neighbourhood (w underflows to exactly 0 beyond ~38
+    sigma, so the sum is the model's, with no cut-off to choose).  A
+    backward stroke is ``simulate_reference`` of the mirrored surface
+    (xi -> L - xi: W reversed, W' negated and reversed; the grid is symmetric
+    about L/2), mirrored back.
+
+    The image grid is the lines' grid extended by the largest start offset:
+    node k at -margin + k dx; line m occupies nodes off_m .. off_m + G - 1,
+    its start (xi = 0 on its own grid) at x = off_m dx.  Offsets (units of
+    sigma) are taken from the smallest and must be whole grid nodes.
+
+    Returns dict with
+        'x'        image grid (units of sigma), x = 0 the earliest line start
+        'W'        (n_lines, n) the final surface along each line's axis
+        'deposit'  (n_lines, n) each line's own deposit H_m
+        'offset_nodes'  each line's start in nodes from the smallest
+        'strokes'  list of (line, backward, number of slips) in scan order
+        and the inputs ('Gamma', 'length_over_sigma', 'spacing_over_sigma',
+        'dx', 'margin').
+    """
+    L = float(length_over_sigma)
+    x_line = reference_grid(L, dx, margin)
+    G = x_line.size
+    if offsets_over_sigma is None:
+        off = np.zeros(n_lines, dtype=int)
+    else:
+        o = np.asarray(offsets_over_sigma, dtype=float)
+        if o.shape != (n_lines,):
+            raise ValueError(f"offsets_over_sigma: expected {n_lines} offsets, got shape {o.shape}")
+        nodes = (o - o.min()) / dx
+        off = np.round(nodes).astype(int)
+        if np.max(np.abs(nodes - off)) > 1e-6:
+            raise ValueError("offsets_over_sigma: offsets must be whole grid nodes (multiples of dx)")
+    n_img = G + int(off.max())
+    x = -float(margin) + dx * np.arange(n_img)
+
+    def weight(d):
+        return np.exp(-0.5 * (d * spacing_over_sigma / transverse_width) ** 2)
+
+    under = np.zeros((n_lines, n_img))        # what earlier lines left along each line
+    under_p = np.zeros((n_lines, n_img))
+    deposit = np.zeros((n_lines, n_img))
+    deposit_p = np.zeros((n_lines, n_img))
+    strokes = []
+    for m in range(n_lines):
+        cols = slice(off[m], off[m] + G)
+        start_W, start_Wp = under[m, cols].copy(), under_p[m, cols].copy()
+        W, Wp = start_W, start_Wp
+        for backward in _stroke_directions(pattern, m, retrace):
+            if backward:
+                W, Wp = W[::-1], -Wp[::-1]
+            res = simulate_reference(Gamma, alpha=alpha, length_over_sigma=L, dx=dx, ds=ds,
+                                     margin=margin, initial=(W, Wp))
+            W, Wp = res["W"], res["Wp"]
+            if backward:
+                W, Wp = W[::-1], -Wp[::-1]
+            strokes.append((m, backward, int(res["slip_s"].size)))
+        deposit[m, cols] = W - start_W
+        deposit_p[m, cols] = Wp - start_Wp
+        for j in range(m + 1, n_lines):
+            under[j] += weight(j - m) * deposit[m]
+            under_p[j] += weight(j - m) * deposit_p[m]
+
+    lines = np.arange(n_lines)
+    weights = weight(lines[:, None] - lines[None, :])
+    return {
+        "x": x,
+        "W": weights @ deposit,
+        "deposit": deposit,
+        "offset_nodes": off,
+        "strokes": strokes,
+        "Gamma": float(Gamma),
+        "length_over_sigma": L,
+        "spacing_over_sigma": float(spacing_over_sigma),
+        "dx": float(dx),
+        "margin": float(margin),
+    }
+
+
+def raster_height_nm(result, N_nm_s, sigma_nm, v_um_s, pixel_nm, field="W"):
+    """The image (nm): h = (N sigma / v) W / Gamma along each line, sampled every ``pixel_nm``.
+
+    Pixels run from x = 0 (the earliest line start) to the end of the latest
+    line, L + the largest offset, sampled by linear interpolation of the
+    reference's grid (``field``: 'W', the final image, or 'deposit').
+    """
+    x_nm = result["x"] * float(sigma_nm)
+    extent = (result["length_over_sigma"] + result["offset_nodes"].max() * result["dx"]) * float(sigma_nm)
+    px = float(pixel_nm) * np.arange(int(np.floor(extent / float(pixel_nm) + 1e-6)) + 1)
+    scale = float(N_nm_s) * float(sigma_nm) / (1e3 * float(v_um_s)) / result["Gamma"]
+    return np.stack([scale * np.interp(px, x_nm, row) for row in result[field]])
+
+
+# ---------------------------------------------------------------------------
+# Image observables (the definitions of rippljax/image_observables.py)
+# ---------------------------------------------------------------------------
+def image_observables(height_nm, pixel_nm, spacing_nm, trim=STEADY_FRACTION):
+    """lambda (2-D spectral), A (sqrt 2 x tapered RMS) and the ridge angle of an image.
+
+    The definitions, written again: each row's steady columns (positions in
+    [trim W, (1 - trim) W], W the rows' extent), detrended by a least-squares
+    line, minus their sin^2-tapered mean; A = sqrt(2 * mean over rows of the
+    tapered variance).  lambda = 1 / f_x at the maximum of the continuous
+    2-D power |sum_m sum_p wy_m w_p y_mp exp(-2 pi i (f_x p dx + f_y m dy))|^2
+    (w_p the sin^2 taper along the row, wy_m = sin^2(pi (m + 1/2) / rows))
+    over f_x >= 2 cycles per segment: found on an 8-fold zero-padded FFT and
+    refined by Nelder-Mead on the power itself (no parabola through bins,
+    which is how rippljax finds it).  Orientation -atan2(f_y, f_x), degrees.
+    """
+    from scipy.optimize import minimize
+
+    h = np.asarray(height_nm, dtype=float)
+    n_rows, n_cols = h.shape
+    extent = n_cols - 1
+    first = int(math.ceil(trim * extent - 1e-9))
+    last = int(math.floor((1.0 - trim) * extent + 1e-9))
+    seg = h[:, first:last + 1]
+    n = seg.shape[1]
+    p = np.arange(n, dtype=float)
+    design = np.stack([np.ones(n), p], axis=1)
+    coef, *_ = np.linalg.lstsq(design, seg.T, rcond=None)
+    seg = seg - (design @ coef).T
+    w = np.sin(np.pi * np.linspace(0.0, 1.0, n)) ** 2
+    y = seg - (seg @ w / w.sum())[:, None]
+    variance = (y * y) @ w / w.sum()
+    amplitude = math.sqrt(2.0 * float(np.mean(variance)))
+
+    wy = np.sin(np.pi * (np.arange(n_rows) + 0.5) / n_rows) ** 2
+    g = y * w[None, :] * wy[:, None]
+    pad_x, pad_y = 8 * n, 8 * n_rows
+    power = np.abs(np.fft.fft2(g, s=(pad_y, pad_x))) ** 2
+    fx = np.fft.fftfreq(pad_x, d=float(pixel_nm))
+    fy = np.fft.fftfreq(pad_y, d=float(spacing_nm))
+    f_min = 2.0 / (n * float(pixel_nm))
+    power[:, fx < f_min] = -1.0
+    iy, ix = np.unravel_index(np.argmax(power), power.shape)
+    bin_x, bin_y = 1.0 / (pad_x * float(pixel_nm)), 1.0 / (pad_y * float(spacing_nm))
+    rows = np.arange(n_rows, dtype=float) * float(spacing_nm)
+    cols = p * float(pixel_nm)
+
+    def minus_log_power(b):
+        f_x, f_y = fx[ix] + b[0] * bin_x, fy[iy] + b[1] * bin_y
+        value = np.exp(-2j * np.pi * f_y * rows) @ g @ np.exp(-2j * np.pi * f_x * cols)
+        return -math.log(abs(value) ** 2 + 1e-300)
+
+    best = minimize(minus_log_power, [0.0, 0.0], method="Nelder-Mead",
+                    options={"xatol": 1e-6, "fatol": 1e-12, "initial_simplex": [[0, 0], [0.5, 0], [0, 0.5]]})
+    f_x, f_y = fx[ix] + best.x[0] * bin_x, fy[iy] + best.x[1] * bin_y
+    return {
+        "wavelength_nm": 1.0 / f_x,
+        "amplitude_nm": amplitude,
+        "orientation_deg": -math.degrees(math.atan2(f_y, f_x)),
+    }
