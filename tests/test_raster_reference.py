@@ -11,6 +11,10 @@ image λ and A agree with the reference within 1 %, for raster, zigzag, raster w
 zigzag with start offsets, on 12 lines of 3 µm. The comparison discriminates: a reference whose
 transverse weights are off (half-width 1.1σ, so w(1) 1.4x too large at Δy = 2σ), or whose zigzag runs
 as a raster, or whose raster has no retrace, misses rj.raster by more than 2 %.
+
+The determinism map (docs/raster_determinism.py, its JSON and docs/sections/raster.md's last section):
+each cell's statistics follow from its members, the docs' tables and reading are the JSON's at their
+printed precision, and members of two cells simulated again give the JSON's λ and A.
 """
 
 import math
@@ -162,3 +166,110 @@ def test_reference_image_observables_agree_with_observe_image_on_a_raster():
     theirs = rj.observe_image(height, pixel, 100.0)
     assert abs(relative(obs["amplitude_nm"], float(theirs.amplitude_nm))) < 1e-9
     assert abs(relative(obs["wavelength_nm"], float(theirs.wavelength_nm))) < 5e-3
+
+
+# ------------------------------------------------------------------ the determinism map (docs/raster_determinism.*)
+
+DOCS = Path(__file__).resolve().parents[1] / "docs"
+
+
+def _study():
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("raster_determinism", DOCS / "raster_determinism.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+@pytest.fixture(scope="module")
+def study():
+    import json
+
+    module = _study()
+    return module, json.loads((DOCS / "raster_determinism.json").read_text())
+
+
+def _cell(out, pattern, ratio, Gamma):
+    (cell,) = [c for c in out["cells"] if c["pattern"] == pattern and c["spacing_over_sigma"] == ratio
+               and c["Gamma"] == Gamma]
+    return cell
+
+
+def test_determinism_map_statistics_are_those_of_its_members(study):
+    """Every cell's mean, spread, deviation, last-digit difference and verdict follow from its members."""
+    module, out = study
+    assert len(out["cells"]) == len(out["patterns"]) * len(out["spacings_over_sigma"]) * len(out["Gammas"])
+    for cell in out["cells"]:
+        results = {label: (m["wavelength_nm"], m["amplitude_nm"], m["complete"]) for label, m in cell["members"].items()}
+        assert list(results) == list(module.MEMBERS)
+        again = module.summarise(cell["pattern"], cell["spacing_over_sigma"], cell["Gamma"], results)
+        assert again == cell
+
+
+def test_determinism_table_in_the_docs_is_the_json(study):
+    """docs/sections/raster.md's tables are the JSON's, as printed (deviations 0.1 %, means 1 nm / 0.01 nm,
+    last-digit differences 0.01 %, the bold verdicts and the † of strokes that ended short)."""
+    module, out = study
+    text = (DOCS / "sections" / "raster.md").read_text()
+    assert module.markdown_tables(out) in text
+
+
+@pytest.mark.parametrize("pattern, ratio, Gamma, labels", [
+    ("zigzag", 2.0, 0.8, ("none", "last digit", "seed 0")),
+    ("raster", 2.0, 0.8, ("none", "seed 2")),
+], ids=["zigzag-2σ-Γ0.8", "raster-2σ-Γ0.8"])
+def test_determinism_map_cells_recomputed(study, pattern, ratio, Gamma, labels):
+    """Members of two cells simulated again give the JSON's λ and A (to 1e-4: both cells are insensitive to the
+    last digit), and the verdicts: zigzag at 2σ, Γ 0.8 is deterministic, raster there is not (offsets move λ)."""
+    module, out = study
+    cell = _cell(out, pattern, ratio, Gamma)
+    for label in labels:
+        lam, amp, complete = module.simulate_member(rj, pattern, ratio, Gamma, label)
+        stored = cell["members"][label]
+        assert complete and stored["complete"]
+        assert lam == pytest.approx(stored["wavelength_nm"], rel=1e-4), label
+        assert amp == pytest.approx(stored["amplitude_nm"], rel=1e-4), label
+    assert cell["deterministic"] == (pattern == "zigzag")
+
+
+def test_determinism_prose_is_the_json(study):
+    """The reading of the map in docs/sections/raster.md, from the JSON."""
+    module, out = study
+    c = out["conditions"]
+    assert (c["lines"], c["length_um"], c["sigma_nm"], c["k_N_m"], c["v_um_s"], c["N_nm_s"]) == (24, 5.0, 50.0, 2.0,
+                                                                                                  10.0, 100.0)
+    assert out["offset_nodes"] * c["pixel_nm"] == 20.0 and out["last_digit"] == 2.0 ** -22
+    assert len(out["members"]) == 10 and out["tolerance"] == 0.01
+
+    def cell(pattern, ratio, Gamma):
+        return _cell(out, pattern, ratio, Gamma)
+
+    def last(x):
+        return module.last_digit_difference(x)
+
+    cells = {p: [x for x in out["cells"] if x["pattern"] == p] for p in out["patterns"]}
+    deterministic = {p: {(x["spacing_over_sigma"], x["Gamma"]) for x in cells[p] if x["deterministic"]} for p in cells}
+    assert deterministic["raster"] == {(1.2, 0.6), (1.5, 0.7), (2.0, 0.6)} | {(3.0, g) for g in (0.6, 0.7, 0.8, 0.9, 1.0)}
+    assert deterministic["zigzag"] == {(1.5, 0.6), (2.0, 0.6), (2.0, 0.7), (2.0, 0.8)} | {
+        (3.0, g) for g in (0.6, 0.7, 0.8, 0.9, 1.0)}
+    assert sum(last(x) > 0.01 for x in cells["raster"]) == 3
+    assert sum(last(x) > 0.01 for x in cells["zigzag"]) == 28
+    reach = {0.7: 1.0, 0.8: 1.0, 0.9: 1.5, 1.0: 2.0, 1.1: 2.0, 1.2: 2.0}  # the widest Δy/σ the last digit moves
+    described = {(d, g) for g, top in reach.items() for d in out["spacings_over_sigma"] if d <= top} - {(0.6, 1.2)}
+    assert {(x["spacing_over_sigma"], x["Gamma"]) for x in cells["zigzag"] if last(x) > 0.01} == described
+    assert round(100 * last(cell("zigzag", 0.6, 1.2)), 2) == 0.48
+    lam = [cell("raster", 2.0, g)["wavelength_nm"]["max_deviation"] for g in (0.7, 0.8, 0.9, 1.0)]
+    assert round(100 * min(lam)) == 6 and round(100 * max(lam)) == 15
+    assert round(100 * max(last(cell("raster", 2.0, g)) for g in (0.7, 0.8, 0.9, 1.0)), 2) == 1.03
+    for pattern in out["patterns"]:
+        for Gamma in (1.1, 1.2):
+            x = cell(pattern, 3.0, Gamma)
+            assert x["wavelength_nm"]["max_deviation"] > 0.01 and x["amplitude_nm"]["max_deviation"] < 0.04
+        assert round(100 * cell(pattern, 3.0, 1.1)["wavelength_nm"]["max_deviation"]) == 2
+    split = sorted(m["wavelength_nm"] for m in cell("raster", 3.0, 1.2)["members"].values())
+    assert all(abs(v - 245) < 15 for v in split[:8]) and all(abs(v - 490) < 15 for v in split[-2:])
+    short = [x for x in out["cells"] if not x["complete"]]
+    assert len(short) == 5 and all(max(x[k]["max_deviation"] for k in ("wavelength_nm", "amplitude_nm")) > 0.01
+                                   for x in short)
+    assert round(100 * cell("raster", 1.5, 0.6)["amplitude_nm"]["max_deviation"]) == 4
