@@ -148,8 +148,8 @@ def last_digit_difference(cell):
     return None if None in diffs else max(diffs)
 
 
-PANELS = ((worst_deviation, "ensemble (offsets and last digit): largest deviation from the mean (%)"),
-          (last_digit_difference, "last float32 digit alone: the pair's difference (%)"))
+PANELS = ((worst_deviation, "ensemble: largest deviation from its mean"),
+          (last_digit_difference, "the last float32 digit alone"))
 
 
 def plots(out):
@@ -172,12 +172,13 @@ def plots(out):
             for i, g in enumerate(gammas):
                 for j, d in enumerate(dy):
                     if np.isfinite(dev[i, j]):
-                        ax.text(d, g, f"{dev[i, j]:.2g}", ha="center", va="center", fontsize=6.5,
+                        label = "<0.01" if dev[i, j] < 0.01 else f"{dev[i, j]:.2g}" if dev[i, j] < 10 else f"{dev[i, j]:.0f}"
+                        ax.text(d, g, label, ha="center", va="center", fontsize=6.5,
                                 color="k" if dev[i, j] > 3 else "w")
             ax.set_xscale("log")
             ax.set_xticks(dy, [f"{v:g}" for v in dy])
             ax.minorticks_off()
-            ax.set_title(f"{pattern}, {what}", fontsize=8)
+            ax.set_title(f"{pattern}: {what} (%)", fontsize=9)
         row[0].set_ylabel("Γ = N0 / (kσv) (dimensionless)")
     for ax in axes[-1]:
         ax.set_xlabel(f"line spacing Δy / σ (σ = {out['conditions']['sigma_nm']:g} nm)")

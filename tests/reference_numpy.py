@@ -60,6 +60,17 @@ Accuracy (measured, alpha = 1/2, L = 200 sigma): second order in dx (about
 -0.05 % in A and -0.01 % in lambda at Gamma = 0.6, -0.17 % in both at
 Gamma = 1.5, for dx = 1/25 against the dx -> 0 extrapolation); in ds the
 default scheme's error at ds = 1/100 is below 0.02 %.
+
+Raster images (DESIGN.md section 8)
+-----------------------------------
+``raster_reference`` scans parallel lines with the separable deposit (the
+1-D kernel times a transverse Gaussian of half-width sigma): a plain loop
+over lines and their strokes, each line's strokes started
+(``simulate_reference(initial=...)``) from the weighted sum of every earlier
+line's deposit, a backward stroke simulated as a forward one over the
+mirrored surface.  ``image_observables`` computes the image's lambda, A and
+ridge angle from the definitions of rippljax's image observables, written
+again (the 2-D spectral peak located on the continuous spectrum).
 """
 
 from __future__ import annotations
