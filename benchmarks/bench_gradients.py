@@ -3,7 +3,7 @@
     python benchmarks/bench_gradients.py            # Γ 0.6, 0.75, 0.9, 1.0, 1.1 (≈ minutes)
     python benchmarks/bench_gradients.py --quick    # Γ 0.6 only
 
-The check of the README's "Gradients" section: float64, the paper's 10 µm
+The check of docs/sections/gradients.md's table: float64, the paper's 10 µm
 figure-3(a) line (σ = 50 nm, k = 2 N/m, v = 10 µm/s, N = 100 nm/s; 200σ),
 Γ set through N0 (N0 = Γ·1e-12 J/s there), the default SmoothTracker (Δs σ/5,
 Δx σ/5); derivatives with respect to ln p for p in N, N0, k, v, σ, against

@@ -5,7 +5,7 @@
 Runs what ``rippljax regimes [--pileup 1d|3d]`` and ``rippljax critical --param k
 --N 95 --N0 0.56e-12`` run (``rj.regime_bounds``, ``rj.critical_value``, float32,
 the default SmoothTracker), and writes ``results/regimes.{md,json}``, whose table
-the README shows. ``tests/test_claims_regimes.py`` recomputes every number and
+docs/model.md and docs/sections/sweeps.md show. ``tests/test_claims_regimes.py`` recomputes every number and
 checks it against ``results/regimes.json`` at the printed digits, and against
 the NumPy reference.
 """
@@ -49,13 +49,13 @@ def main(argv=None):
     printed["k_c"] = {"numeric": f"{kc['numeric']:.3f}", "criterion": f"{kc['criterion']:.3f}"}
     p1, p3 = printed["1d"], printed["3d"]
     rows = [
-        ("Γ_c, ripples start (400σ line)", p1["Gamma_c"], p3["Gamma_c"], "DESIGN.md: ≈ 0.55"),
+        ("Γ_c, ripples start (400σ line)", p1["Gamma_c"], p3["Gamma_c"], "NumPy reference: ≈ 0.55"),
         ("criterion 1/S″(0) (S″(0) by `jax.grad` of the kernel)", f"{p1['criterion']} (1/{p1['inverse_criterion']})",
          f"{p3['criterion']} (1/{p3['inverse_criterion']})", "paper: k < 1.406·N0/(σv)"),
         ("Γ_b, ripples → bumps (λ = one trace width)", f"{p1['Gamma_b']} (width {p1['width']}σ)",
-         f"{p3['Gamma_b']} (width {p3['width']}σ)", "DESIGN.md: ≈ 1.2"),
+         f"{p3['Gamma_b']} (width {p3['width']}σ)", "NumPy reference: ≈ 1.2"),
         ("Γ_u, permanent stick (infinite line)", f"{p1['Gamma_u']} ± {p1['Gamma_u_err']}",
-         f"{p3['Gamma_u']} ± {p3['Gamma_u_err']}", "DESIGN.md: ≈ 2.0"),
+         f"{p3['Gamma_u']} ± {p3['Gamma_u_err']}", "NumPy reference: ≈ 2.0"),
         ("k_c at N = 95 nm/s, N0 = 0.56e-12 J/s, σ = 50 nm, v = 10 µm/s (10 µm line)",
          f"{printed['k_c']['numeric']} N/m numeric, {printed['k_c']['criterion']} N/m criterion", "",
          "paper: ≈ 2.15, 1.57"),

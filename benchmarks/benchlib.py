@@ -10,8 +10,8 @@ in a marked block)::
     | ... | ... |
     <!-- /table -->
 
-``benchmarks/readme_tables.py`` copies those blocks into the README's blocks of
-the same name, so every number in the README's tables comes from one results file.
+``benchmarks/readme_tables.py`` copies those blocks into the blocks of the same
+name in README.md and docs/, so every number in those tables comes from one results file.
 This module imports neither JAX nor rippljax at import time (bench_line spawns
 its memory probes before JAX starts).
 """
@@ -170,7 +170,7 @@ def write_results(name, *, title, tables, data, machine, quick, out_dir=None, no
     json_path, md_path = out_dir / f"{name}.json", out_dir / f"{name}.md"
     json_path.write_text(json.dumps(_clean(record), indent=1, ensure_ascii=False) + "\n")
     parts = [f"# {title}", "", f"Written by `benchmarks/{name_to_script(name)}`; "
-             "`python benchmarks/readme_tables.py` copies the blocks below into README.md.", ""]
+             "`python benchmarks/readme_tables.py` copies the blocks below into README.md and docs/.", ""]
     for table_id, content in tables.items():
         parts += [block(table_id, content), ""]
     for note in notes:

@@ -1,4 +1,4 @@
-"""Regenerate the README's measured tables from benchmarks/results, or check that they match.
+"""Regenerate the measured tables of README.md and docs/ from benchmarks/results, or check that they match.
 
     python benchmarks/readme_tables.py           # rewrite the marked blocks in place
     python benchmarks/readme_tables.py --check   # exit 1 if a block differs from its results file
@@ -8,8 +8,8 @@ marked block, ``<!-- table: ID -->`` … ``<!-- /table -->`` (and the same markd
 into ``<name>.json``'s ``tables``). A document that shows a measured table holds
 an empty or stale block with the same ID; this script replaces the block's
 contents with the results file's, so every number in those tables has one
-origin. Targets: README.md and docs/sections/*.md (files without blocks are left
-alone), or the files given.
+origin. Targets: README.md, docs/*.md and docs/sections/*.md (files without
+blocks are left alone), or the files given.
 
 Exit codes: 0 up to date (or rewritten); 1 ``--check`` found a stale block;
 2 a block names a table no results file has, a table is defined twice, or a
@@ -37,7 +37,8 @@ class TableError(Exception):
 
 
 def default_targets(root=ROOT):
-    return [root / "README.md", *sorted((root / "docs" / "sections").glob("*.md"))]
+    docs = root / "docs"
+    return [root / "README.md", *sorted(docs.glob("*.md")), *sorted((docs / "sections").glob("*.md"))]
 
 
 def results_tables(results_dir=RESULTS):
@@ -77,7 +78,7 @@ def render(text, tables, name="document"):
 
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("files", nargs="*", type=Path, help="documents to update [README.md, docs/sections/*.md]")
+    parser.add_argument("files", nargs="*", type=Path, help="documents to update [README.md, docs/*.md, docs/sections/*.md]")
     parser.add_argument("--check", action="store_true", help="change nothing; exit 1 if a block is stale")
     parser.add_argument("--results", type=Path, default=RESULTS, help="the results directory [benchmarks/results]")
     args = parser.parse_args(argv)

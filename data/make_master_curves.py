@@ -6,7 +6,7 @@ What it does, per pile-up law (float64, rippljax.master.MASTER_TRACKER: Δs 0.02
 
 1. Γ_c, the onset of ripples, by bisection on ``rippled`` on lines of 200, 400
    and 800 σ (the table uses the 400 σ value; the spread is the finite-line
-   caveat of DESIGN.md section 3).
+   caveat of docs/model.md section 3).
 2. A coarse pass on 200 σ lines locates the bump regime; λ^(-1/2) extrapolated
    linearly in Γ gives the permanent-stick edge Γ_u, and from it Γ_top where
    λ/σ reaches about 300 and the spline variable's singular point Γ_s.

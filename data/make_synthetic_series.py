@@ -85,7 +85,7 @@ def make(name, truth, rows, with_force, rng, force, seed=SEED):
             "SYNTHETIC DATA, NOT A MEASUREMENT: made by data/make_synthetic_series.py with rippljax.simulate",
             f"truth: {truth_text}; pile-up 1d; "
             + ("N = n_F F_N, N0 = u_F F_N" if "n_F_nm_s_per_nN" in truth else "N, N0 constant (one load)")
-            + ("" if tau is None else "; viscoplastic rate exp(-e(x0)/tau) (DESIGN.md section 8)"),
+            + ("" if tau is None else "; viscoplastic rate exp(-e(x0)/tau) (docs/model.md section 8)"),
             f"Gamma per row: {', '.join(f'{g:.4f}' for g in Gamma)}",
         ] + ([] if tau is None else [
             f"v tau/sigma per row: {', '.join(f'{t:.4g}' for t in v * tau * 1e3 / sigma)}",

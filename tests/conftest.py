@@ -15,7 +15,7 @@ def rj():
     return rippljax
 
 
-#: The NumPy reference's converged resolution (tests/reference_numpy.py; README bench table:
+#: The NumPy reference's converged resolution (tests/reference_numpy.py; docs/sections/benchmarks.md, line table:
 #: halving it moves figure 3(a) by < 0.02 %): support step and grid step in σ.
 CONVERGED_DS, CONVERGED_DX = 0.005, 0.02
 

@@ -6,7 +6,7 @@ section 3, written independently of the JAX solver so that the solver's
 numbers can be checked against it.  It uses only NumPy (and SciPy for
 ``alpha_3d``); no JAX.
 
-Model, dimensionless form (DESIGN.md section 2)
+Model, dimensionless form (docs/model.md section 2)
 -----------------------------------------------
 Lengths are in units of the tip half-width sigma, energies in units of
 k sigma^2:
@@ -79,7 +79,7 @@ __all__ = [
 ]
 
 # Fraction of the line dropped at each end to form the "steady part"
-# (DESIGN.md section 5: the ends carry the start and stop pits).
+# (docs/model.md section 5: the ends carry the start and stop pits).
 STEADY_FRACTION = 0.2
 
 
@@ -427,7 +427,7 @@ def simulate_reference(Gamma, alpha=0.5, length_over_sigma=200.0,
 
 
 # ---------------------------------------------------------------------------
-# Observables (DESIGN.md section 5)
+# Observables (docs/model.md section 5)
 # ---------------------------------------------------------------------------
 def height_nm(result, N_nm_s, sigma_nm, v_um_s):
     """Surface height h (nm) on the grid: h = (N sigma / v) W / Gamma."""

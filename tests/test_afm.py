@@ -87,7 +87,7 @@ def test_gwy_round_trip_written_with_gwyfile(tmp_path):
 # ---------------------------------------------------------------- accuracy against the simulator
 
 
-# README / afm.md: "a simulated image with tilt, offsets and noise measures back within 0.02 % (λ) and
+# afm.md: "a simulated image with tilt, offsets and noise measures back within 0.02 % (λ) and
 # 1.3 % (A)" (ripples, pixels ≤ 20 nm, noise ≤ 0.3 nm); bumps: λ within 0.4 % (spectrum), 0.04 % (ACF),
 # A within 0.5 %. Per case: the claimed bounds (%) on |error| of λ, λ_ACF, A, and the errors measured on
 # this very image (seeded noise, %), pinned to ±0.005 % (λ) and ±0.02 % (A).
@@ -189,7 +189,7 @@ def test_cli_measure_gwy_json(files, simulated, capsys):
         assert key in out
     obs = simulated["a"][2]
     assert out["channel"] == "Height" and out["n_lines"] == 32 and out["rippled"] is True
-    # the image of test_simulated_image_measures_...[a-0.1] through a .gwy file: the README's 0.02 %, 1.3 %
+    # the image of test_simulated_image_measures_...[a-0.1] through a .gwy file: afm.md's 0.02 %, 1.3 %
     assert out["wavelength_nm"] == pytest.approx(float(obs.wavelength_nm), rel=2e-4)
     assert out["amplitude_nm"] == pytest.approx(float(obs.amplitude_nm), rel=1.3e-2)
 
@@ -345,7 +345,7 @@ def test_fit_profile_recovers_N_and_N0_with_k_and_sigma_fixed(fit_file, capsys, 
     assert out["sigma_nm"] == {"value": 50.0, "err": 0.0, "fixed": True}
     assert out["identifiable"]["N0_J_s"] and out["identifiable"]["N_nm_s"] and out["identifiable"]["N0_over_k"]
     N, N0 = out["N_nm_s"], out["N0_J_s"]
-    # README / afm.md: "N +0.024 %, N0 +0.0063 % (χ² 20.8 for 24 dof)": pinned to their printed digits
+    # afm.md: "N +0.024 %, N0 +0.0063 % (χ² 20.8 for 24 dof)": pinned to their printed digits
     assert 100 * (N["value"] / FIT_TRUTH["N_nm_s"] - 1) == pytest.approx(+0.024, abs=0.0005)
     assert 100 * (N0["value"] / FIT_TRUTH["N0_J_s"] - 1) == pytest.approx(+0.0063, abs=0.00005)
     assert out["dof"] == 24 and out["chi2"] == pytest.approx(20.8, abs=0.05)
@@ -370,7 +370,7 @@ def test_fit_profile_without_k_reports_only_N0_over_k(fit_file, capsys):
     ident = out["identifiable"]
     assert ident["N0_J_s"] is False and ident["k_N_m"] is False and ident["N0_over_k"] is True
     assert out["N0_J_s"]["value"] is None and out["k_N_m"]["value"] is None
-    # the same fit with k held internally (README): N0/k +0.0063 %, N +0.024 %
+    # the same fit with k held internally (afm.md): N0/k +0.0063 %, N +0.024 %
     assert 100 * (out["N0_over_k"]["value"] / (FIT_TRUTH["N0_J_s"] / 2.0) - 1) == pytest.approx(+0.0063, abs=0.00005)
     assert 100 * (out["N_nm_s"]["value"] / FIT_TRUTH["N_nm_s"] - 1) == pytest.approx(+0.024, abs=0.0005)
 

@@ -1,7 +1,7 @@
-"""The README's accuracy numbers, each pinned at its stated precision against the converged NumPy reference.
+"""The documented accuracy numbers, each pinned at its stated precision against the converged NumPy reference.
 
 Every error here is SIGNED: (JAX − reference) / reference must lie within MARGIN of the value the
-README states (README "Benchmarks / One line" table, docs/sections/accuracy.md). A claim of
+the docs state (README.md's figure caption, docs/sections/python.md, the "One line" table of docs/sections/benchmarks.md, docs/sections/accuracy.md). A claim of
 "−0.062 %" checked as |err| ≤ 0.07 % would pass a +0.12 % bias (the error would become +0.06 %);
 pinned at its stated value ± 0.0015 % it fails either sign of a bias above 0.002 %.
 
@@ -46,7 +46,7 @@ def figure_3a_reference(converged_reference):
 
 
 def test_headline_figure_3a_default(figure_3a_reference):
-    """README: rj.simulate(rj.figure_3("a")): λ 232.035 nm (+0.003 % from converged), A 1.2669 nm (+0.026 %)."""
+    """python.md: rj.simulate(rj.figure_3("a")): λ 232.035 nm (+0.003 % from converged), A 1.2669 nm (+0.026 %)."""
     with jax.enable_x64(False):  # the claim is the float32 default's
         obs = rj.observables(rj.simulate(rj.figure_3("a")))
     assert bool(obs.rippled) and obs.amplitude_nm.dtype == np.float32
@@ -55,7 +55,7 @@ def test_headline_figure_3a_default(figure_3a_reference):
     lam, amp = errors_pct(obs, figure_3a_reference)
     assert_pinned(lam, +0.003, what="λ")
     assert_pinned(amp, +0.026, what="A")
-    # and the converged reference itself is the README's (232.027 nm, 1.2666 nm) and the paper's (231 nm, 1.3 nm)
+    # and the converged reference itself is python.md's (232.027 nm, 1.2666 nm) and the paper's (231 nm, 1.3 nm)
     assert abs(figure_3a_reference["wavelength_nm"] - 232.027) <= 0.0005
     assert abs(figure_3a_reference["amplitude_nm"] - 1.2666) <= 0.00005
     assert figure_3a_reference["wavelength_nm"] == pytest.approx(231.0, rel=0.01)
@@ -65,7 +65,7 @@ def test_headline_figure_3a_default(figure_3a_reference):
 @pytest.mark.parametrize(
     "solver, lam_pct, amp_pct",
     [
-        pytest.param(FAST, +0.001, -0.013, id="fast"),  # README bench: --accuracy fast row
+        pytest.param(FAST, +0.001, -0.013, id="fast"),  # benchmarks.md, line table: --accuracy fast row
         pytest.param(rj.QuasistaticTracker(), -0.012, -0.002, id="quasistatic"),  # Δs σ/200, Δx σ/25 row
         # --accuracy precise in float32 (the presets table gives the worst of three regimes against the
         # quasistatic float64 reference; against the NumPy reference on figure 3(a) it measures
@@ -84,7 +84,7 @@ def test_preset_rows_on_figure_3a(figure_3a_reference, solver, lam_pct, amp_pct)
 @pytest.mark.parametrize(
     "Gamma, length_over_sigma, lam_pct, amp_pct, worst_claim_pct",
     [
-        # README presets table, default row (against bench_accuracy's quasistatic float64 reference):
+        # README.md / accuracy.md presets table, default row (against bench_accuracy's quasistatic float64 reference):
         # near Γ_c 0.021 %, bumps 0.015 %. Against the NumPy reference: near Γ_c (Γ = 0.58, 200σ)
         # λ −0.0015 %, A +0.0070 %, inside the table's figure; bumps (Γ = 1.5, 400σ) +0.054 %, +0.055 %,
         # the table's figure plus the NumPy reference's own error on bumps (≈ 0.04 % low at dx σ/50)

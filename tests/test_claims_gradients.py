@@ -1,6 +1,6 @@
-"""The README's gradient table, pinned entry by entry: AD (jacfwd) against converged central FD.
+"""The gradient table (docs/sections/gradients.md), pinned entry by entry: AD (jacfwd) against converged central FD.
 
-README "Gradients" and docs/sections/gradients.md show the table benchmarks/bench_gradients.py wrote
+docs/sections/gradients.md shows the table benchmarks/bench_gradients.py wrote
 to benchmarks/results/gradients.json (tests/test_readme_tables.py ties the documents to that file):
 float64, figure 3(a) on the paper's 10 µm line (200σ), Γ set through N0, the default SmoothTracker
 (Δs σ/5, Δx σ/5, one Newton iteration); derivatives of smooth λ and A with respect to ln p; central FD
@@ -43,7 +43,7 @@ TABLE = {
     for row in RESULTS["data"]["rows"]
 }
 assert [(e["observable"], e["param"]) for e in RESULTS["data"]["rows"][0]["entries"]] == list(ENTRIES)
-#: README: AD within 1 % of converged FD at the default (the table's worst entry), 0.1 % at Γ 0.75
+#: gradients.md: AD within 1 % of converged FD at the default (the table's worst entry), 0.1 % at Γ 0.75
 WORST_PCT = {None: 1.0, 0.75: 0.1}
 
 

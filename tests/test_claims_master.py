@@ -1,6 +1,6 @@
-"""Master curves: the spline against direct simulation at off-node Γ, at the README's precision.
+"""Master curves: the spline against direct simulation at off-node Γ, at sweeps.md's precision.
 
-README: "splined by rj.master_curves (spline error against direct simulation ≤ 1.3e-5 on λ, 2.3e-4
+sweeps.md: "splined by rj.master_curves (spline error against direct simulation ≤ 1.3e-5 on λ, 2.3e-4
 on A)". Those figures are the largest |relative_error| in the shipped check files
 (rippljax/master/tables/master_curves_{1d,3d}_check.csv: the spline against direct simulations at
 the midpoints between nodes, written by data/make_master_curves.py). Here the check files' worst λ
@@ -22,7 +22,7 @@ import rippljax as rj
 from rippljax.master.tabulate import MASTER_TRACKER
 
 LINE = 400.0  # σ: every midpoint used here is tabulated on 400σ
-#: README: the spline error bound on λ/σ and A·v/(Nσ)
+#: sweeps.md: the spline error bound on λ/σ and A·v/(Nσ)
 STATED = {"wavelength_over_sigma": 1.3e-5, "amplitude_v_over_N_sigma": 2.3e-4}
 QUANTITIES = tuple(STATED)
 #: the check file prints Γ to 6 decimals (±8e-7 relative at Γ 0.6; λ, A move by up to ~3× that):
@@ -86,7 +86,7 @@ def test_spline_within_the_stated_error_against_direct_simulation(direct, law):
 
 
 def test_the_stated_bound_is_the_check_files_worst():
-    """The README's bound is the worst over every midpoint of both laws, rounded up to two digits."""
+    """sweeps.md's bound is the worst over every midpoint of both laws, rounded up to two digits."""
     for q, bound in STATED.items():
         worst = max(abs(r["relative_error"]) for law in ("1d", "3d") for r in check_rows(law) if r["quantity"] == q)
         unit = 10.0 ** (np.floor(np.log10(worst)) - 1)

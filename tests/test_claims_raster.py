@@ -1,4 +1,4 @@
-"""The raster study's figure-2 table (docs/sections/raster.md, README "Scan programs"), pinned at its printed digits.
+"""The raster study's figure-2 table (docs/sections/raster.md, its "In brief" and "The study"), pinned at its printed digits.
 
 Conditions of the paper's figure 2 (σ 50 nm, k 2 N/m, v 10 µm/s, N 95 nm/s, N0 0.56e-12 J/s,
 10 µm lines): one line of the 1-D model, and 250 lines 40 nm apart scanned raster and zigzag,
@@ -51,6 +51,6 @@ def test_figure_2_raster_table_row(pattern):
     for name, value, text, tol in zip(("λ", "A", "orientation", "correlation"), got, TABLE[pattern], tolerances):
         stated = float(text)
         assert abs(value - stated) <= max(tol, half_unit(text) + EXTRA * max(abs(stated), 1.0)), (pattern, name, value, text)
-    # the README's reading of the row: the raster keeps the 1-D λ within 0.2 %, A ≈ 4× the single line's
+    # raster.md's reading of the row (In brief): the raster keeps the 1-D λ within 0.2 %, A ≈ 4× the single line's
     if pattern == "raster":
         assert got[0] == pytest.approx(222.4, rel=2e-3) and 4.0 < got[1] / 0.975 < 4.5

@@ -1,9 +1,9 @@
-"""Γ_c, Γ_b, Γ_u and the critical value: the README/sweeps table pinned, through rj.regime_bounds and the
+"""Γ_c, Γ_b, Γ_u and the critical value: the regimes table (docs/model.md, docs/sections/sweeps.md) pinned, through rj.regime_bounds and the
 ``rippljax regimes --json`` / ``rippljax critical --json`` commands, and against independent oracles.
 
-The stated numbers are the table the README and docs/sections/sweeps.md show, read from
+The stated numbers are the table docs/model.md and docs/sections/sweeps.md show, read from
 benchmarks/results/regimes.json (written by benchmarks/bench_regimes.py; tests/test_readme_tables.py
-ties the README's table to that file). Each is recomputed here and must equal the printed digits
+ties the docs' table to that file). Each is recomputed here and must equal the printed digits
 (half a unit of the last one, plus EXTRA for another CPU's float32 rounding).
 
 Oracles: the criterion in closed form 1/(1 + 6αe⁻²) with α from eq. (4) by quadrature
@@ -11,7 +11,7 @@ Oracles: the criterion in closed form 1/(1 + 6αe⁻²) with α from eq. (4) by 
 400σ line, the same slip rule: a jump of more than 1σ from the fold); λ of the NumPy reference at
 Γ_b against the trace width found from the reference's kernel by root finding. Γ_u has no
 independent check here (λ near the edge needs lines of thousands of σ); it is pinned to the stated
-digits and DESIGN.md's ≈ 2.0.
+digits and docs/model.md's ≈ 2.0.
 
 regime_bounds runs ≈ 100 lines; it is called once per law and the command reuses its compiled
 programs.
@@ -121,7 +121,7 @@ def bracket_around(Gamma, offset_pct, half_width=6e-4):
 #: rippljax does (jumps of more than 1σ from the fold): 1D −0.033 (reference 0.55811), 3D −0.032
 #: (reference 0.79894)
 GAMMA_C_OFFSET_PCT = {"1d": -0.033, "3d": -0.032}
-#: README/sweeps.md: the default's Γ_c lies within this of the NumPy reference's (%)
+#: sweeps.md: the default's Γ_c lies within this of the NumPy reference's (%)
 GAMMA_C_CLAIM_PCT = 0.05
 
 
@@ -166,7 +166,7 @@ def test_regime_bounds_as_stated(bounds, law):
         assert round(1.0 / b.Gamma_c_criterion, 3) == 1.406  # the paper's appendix A.1.2
     # the trace width against the kernel's own root
     assert b.trace_width_over_sigma == pytest.approx(trace_width_of_kernel(alpha), abs=2e-3)
-    # ordering and DESIGN.md's round numbers (1D: Γ_c ≈ 0.55, Γ_b ≈ 1.2, Γ_u ≈ 2.0)
+    # ordering and docs/model.md's round numbers (1D: Γ_c ≈ 0.55, Γ_b ≈ 1.2, Γ_u ≈ 2.0)
     assert b.Gamma_c < b.Gamma_c_criterion < b.Gamma_b < b.Gamma_u
     if law == "1d":
         assert b.Gamma_c == pytest.approx(0.55, abs=0.01)
@@ -255,7 +255,7 @@ def test_critical_command_k_c():
     assert out["param"] == "k" and out["unit"] == "N/m" and out["rtol"] == 1e-3
     lo, hi = out["numeric_bracket"]
     assert lo <= out["numeric"] <= hi and hi / lo - 1 <= 1e-3
-    # README (results/regimes.json): k_c numeric and criterion to their printed digits (paper: ≈ 2.15 and 1.57)
+    # model.md, sweeps.md (results/regimes.json): k_c numeric and criterion to their printed digits (paper: ≈ 2.15 and 1.57)
     numeric, half_unit = stated("k_c", "numeric")
     assert abs(out["numeric"] - numeric) <= half_unit + numeric * EXTRA
     criterion, half_unit = stated("k_c", "criterion")

@@ -45,7 +45,7 @@ def test_smooth_against_quasistatic(N0):
 
 #: Signed errors (%) of (λ, A, max height) against the NumPy reference at ds σ/50, dx σ/25 (itself
 #: up to 0.17 % off converged on bumps), measured, per Γ and tracker; pinned to ±0.005 %. (Against
-#: the converged reference, at the README's precision: tests/test_claims_accuracy.py.)
+#: the converged reference, at the docs' precision: tests/test_claims_accuracy.py.)
 REFERENCE_ERRORS_PCT = {
     0.6: {"smooth": (+0.0152, +0.0458, +0.0385), "quasistatic": (+0.0003, +0.0180, -0.0001)},
     0.9: {"smooth": (+0.0131, +0.0018, -0.0131), "quasistatic": (+0.0130, +0.0001, -0.0227)},

@@ -48,7 +48,7 @@ def test_files_state_the_truth_used_here(load_noisefree, velocity_noisefree):
     assert any("SYNTHETIC" in c for c in load_noisefree.comments)
 
 
-# README: "noise-free SYNTHETIC series within 0.01 % (load, k fixed) and 0.03 % (velocity)";
+# fitting.md (in brief): "noise-free SYNTHETIC series within 0.01 % (load, k fixed) and 0.03 % (velocity)";
 # docs/sections/fitting.md: load (k fixed) < 0.01 %, velocity "all within 0.03 %". Measured: load ≤ 4.6e-5
 # (n_F +0.0046 %, u_F +0.0027 %, σ −0.0012 %), velocity ≤ 2.5e-4 (N −0.0249 %, N0 +0.0033 %, k −0.0105 %,
 # σ +0.0185 %): the series were made with the default SmoothTracker, the master tables with a finer one,
@@ -113,7 +113,7 @@ NOISY_PRINTED = {
 @pytest.mark.parametrize("name,fix,chi2_dof,dof", [("synthetic_load_series", {"k_N_m": 3.0}, 0.72, 13),
                                                   ("synthetic_velocity_series", {}, 1.16, 23)])
 def test_three_percent_noise_truth_within_two_sigma(name, fix, chi2_dof, dof):
-    """README: "with 3 % noise the truth lies within 2σ of the reported errors (χ²/dof 0.72 and 1.16)"."""
+    """fitting.md (in brief): "with 3 % noise the truth lies within 2σ of the reported errors (χ²/dof 0.72 and 1.16)"."""
     series = fitting.read_series(DATA / f"{name}.csv")
     truth = LOAD_TRUTH if "load" in name else VELOCITY_TRUTH
     r = fitting.fit(series, fix=fix)

@@ -58,5 +58,5 @@ def test_gradient_compiled_with_the_legacy_emitters_is_the_same(jacobian_at_3a):
 
 
 # AD against converged finite differences on the paper's 10 µm line, entry by entry of the
-# README's gradient table: tests/test_claims_gradients.py.
+# The gradient table (docs/sections/gradients.md): tests/test_claims_gradients.py.
 

@@ -1,6 +1,6 @@
 """Hard cases stay numerically stable (issue 5, item 3), mostly through ``rippljax simulate --json``.
 
-What is "physically right" comes from the dimensionless form (DESIGN.md section 2):
+What is "physically right" comes from the dimensionless form (docs/model.md section 2):
 λ/σ and A·v/(Nσ) depend on Γ = N0/(kσv) and L/σ alone, so an extreme N, v, k or σ
 is checked *exactly* against the cheap figure-3(a) line with the same Γ and L/σ,
 scaled (λ by σ, heights by Nσ/v); the edges of the regimes (Γ_c, Γ_u, permanent
@@ -30,7 +30,7 @@ import rippljax as rj
 from rippljax.cli import main
 
 SIGMA, N, V, K = 50.0, 100.0, 10.0, 2.0
-#: the numeric Γ_c of a 200σ line (README/sweeps: 0.5555 on 200σ, 0.5552 on 400σ)
+#: the numeric Γ_c of a 200σ line (sweeps.md: 0.5555 on 200σ, 0.5552 on 400σ)
 GAMMA_C_200 = 0.5555
 NUMERIC = ("wavelength_nm", "amplitude_nm", "max_height_nm", "Gamma", "smooth_wavelength_nm", "smooth_amplitude_nm")
 
@@ -223,7 +223,7 @@ def test_100um_line_window_follows_the_tip(fig3a):
 
 
 def test_100um_line_bumps_near_the_upper_edge():
-    # Γ = 1.8: λ ≈ 9 µm (DESIGN.md section 3) does fit a 100 µm line; reference on 1000σ
+    # Γ = 1.8: λ ≈ 9 µm (docs/model.md section 3) does fit a 100 µm line; reference on 1000σ
     got = simulate_json("--length", "100", *gamma_flag(1.8))
     _, expected = reference(1.8, length_over_sigma=1000.0)
     assert got["rippled"] and expected["rippled"]
@@ -250,7 +250,8 @@ def test_float32_against_float64(restore_x64):
     for flags, a, b in zip(X64_CASES, single, double):
         assert a["rippled"] and b["rippled"], flags
         assert b["inputs"]["x64"] and not a["inputs"]["x64"]
-        # README said "within 1 %"; measured ≤ 7e-6 (A on the 100 µm line), ≤ 3.2e-6 elsewhere
+        # accuracy.md (hard cases): "float32 against float64 within 2e-5"; measured ≤ 7e-6 (A on the 100 µm line),
+        # ≤ 3.2e-6 elsewhere
         for key in ("wavelength_nm", "amplitude_nm", "smooth_wavelength_nm", "smooth_amplitude_nm"):
             assert a[key] == pytest.approx(b[key], rel=2e-5), (flags, key)
 

@@ -52,7 +52,7 @@ def test_predict_uses_the_dimensionless_groups():
 
 def test_interpolation_against_direct_simulation_off_grid():
     """Γ between nodes, simulated here (float32, 400σ lines): the lateral-force curve's spline error well
-    under 1 %. (λ and A at the README's precision, in float64: tests/test_claims_master.py.)"""
+    under 1 %. (λ and A at sweeps.md's precision, in float64: tests/test_claims_master.py.)"""
     c = rj.master_curves("1d")
     G = np.array([0.6317, 0.8713, 1.1371, 1.4629])
     sim = _master.tabulate(G, "1d", 400.0)
@@ -71,5 +71,5 @@ def test_gamma_c_against_a_bisection():
     # folds; with it the same tracker gives 0.5563-0.5566 on 400σ, as the exact quasistatic
     # tracker does (0.5564 at Δs 0.005σ, 0.5568 at 0.0025σ on 200σ): 0.2 % apart.
     assert lo - 2e-3 <= c.Gamma_c <= hi + 2e-3
-    # the paper's criterion Γ > 1/1.406 is the analytic estimate; the simulated onset is lower (DESIGN.md section 3)
+    # the paper's criterion Γ > 1/1.406 is the analytic estimate; the simulated onset is lower (docs/model.md section 3)
     assert c.Gamma_c < 1 / rj.kernel_curvature_at_centre(0.5)

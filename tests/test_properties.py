@@ -1,6 +1,6 @@
 """Invariants as property tests (issue 5, item 4), over random parameters drawn by hypothesis.
 
-- The exact symmetries of DESIGN.md section 2: (N0, k) → c(N0, k) and
+- The exact symmetries of docs/model.md section 2: (N0, k) → c(N0, k) and
   (N, N0, v) → c(N, N0, v) leave λ and A unchanged; N alone scales every height
   linearly and leaves λ alone.
 - Volume conservation in 1D (α = 1/2): ∫h dx over the whole grid stays zero, up to
@@ -141,7 +141,7 @@ def test_volume_is_conserved_in_1d(gamma, N_nm_s):
 
 @pytest.mark.parametrize("gamma", [0.3, 0.6, 1.0])  # sliding, ripples (figure 3(a)'s Γ), ripples near bumps
 def test_volume_is_zero_to_float64_rounding(gamma):
-    """README: ∫h dx = 0 to 2e-12 of ∫|h| dx in float64 (measured: ≤ 1.5e-14 on these lines)."""
+    """accuracy.md (hard cases): ∫h dx = 0 to 2e-12 of ∫|h| dx in float64 (measured: ≤ 1.5e-14 on these lines)."""
     with jax.enable_x64(True):
         sim = rj.simulate(rj.make_scene(N0_J_s=gamma * 1e-12, length_um=3.0), SOLVER, layout=LAYOUT)
         h = np.asarray(sim.height_nm)

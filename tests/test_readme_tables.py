@@ -1,4 +1,4 @@
-"""The README's measured tables are the benchmarks' results files (benchmarks/readme_tables.py)."""
+"""The measured tables of README.md and docs/ are the benchmarks' results files (benchmarks/readme_tables.py)."""
 
 import importlib.util
 import json
@@ -26,9 +26,16 @@ def test_readme_matches_results():
     assert proc.returncode == 0, proc.stderr
 
 
-def test_readme_has_the_benchmark_blocks():
-    text = (ROOT / "README.md").read_text()
-    for table_id in ("line", "line-baseline", "sweep", "accuracy-presets", "fit", "afm-summary"):
+@pytest.mark.parametrize("page, table_ids", [
+    ("README.md", ("accuracy-presets",)),
+    ("docs/sections/benchmarks.md", ("line", "line-baseline", "sweep", "fit", "afm-summary")),
+    ("docs/sections/accuracy.md", ("accuracy-presets",)),
+    ("docs/model.md", ("regimes",)),
+])
+def test_pages_have_the_benchmark_blocks(page, table_ids):
+    """The front page's speed-and-accuracy table, the benchmarks and accuracy pages' tables, the model's regimes table."""
+    text = (ROOT / page).read_text()
+    for table_id in table_ids:
         assert f"<!-- table: {table_id} -->" in text
 
 

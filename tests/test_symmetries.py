@@ -1,4 +1,4 @@
-"""Exact symmetries of the dimensionless form (DESIGN.md section 2)."""
+"""Exact symmetries of the dimensionless form (docs/model.md section 2)."""
 
 import jax
 import numpy as np
