@@ -32,7 +32,7 @@ Stages of ``line``:
 old/new round, and skips the quasistatic tracker, the fast vmap, the NumPy
 reference's own default and the two extra memory probes.
 
-``line-baseline`` (issue 14.8: the figure-3(a) line no slower, the gradient
+``line-baseline`` (the bar: the figure-3(a) line no slower, the gradient
 compiled in no more memory): the tree of ``--baseline REF`` (default 35f14dd,
 the commit before the solver redesign) is exported with ``git archive REF | tar
 -x`` into a temporary directory, and benchmarks/line_probe.py runs in fresh
@@ -71,7 +71,7 @@ from benchlib import ROOT, finite as _float, timed as _timed
 HERE = Path(__file__).resolve().parent
 PROBE = HERE / "line_probe.py"
 
-#: The commit before the solver redesign (issue 14): the default --baseline.
+#: The commit before the solver redesign: the default --baseline.
 DEFAULT_BASELINE = "35f14dd"
 
 N0_RANGE = (0.58e-12, 0.62e-12)

@@ -1,4 +1,4 @@
-"""Sweep benchmarks (issue 3): the figure-4 sweep, batched throughput against a Python loop, scaling.
+"""Sweep benchmarks: the figure-4 sweep, batched throughput against a Python loop, scaling.
 
 Run: ``python benchmarks/bench_sweep.py [--quick]``. Warm numbers are medians
 after a first (compiling) run; the Python loop over the single-line simulator

@@ -12,7 +12,7 @@ scene, rippljax.simulate, SmoothTracker, float64, lines of 16 λ and at least
   one load, 10 velocities, with the lateral force maximum.
 - synthetic_viscoplastic_series_noisefree.csv / synthetic_viscoplastic_series.csv:
   one load, 13 velocities from 0.1 to 9 µm/s with a viscoplastic τ = 0.08 s
-  (issue 16; vτ/σ = 0.18 … 16), with the lateral force maximum: the slow rows sit in
+  (vτ/σ = 0.18 … 16), with the lateral force maximum: the slow rows sit in
   the saturated regime (λ ≈ 370 nm, A ≈ 4.07 nm ≈ 0.64 Nτ), which is what lets a fit
   identify τ (``rippljax fit FILE --tau free``; docs/sections/viscoplastic.md).
 

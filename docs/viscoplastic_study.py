@@ -1,4 +1,4 @@
-"""The study issue 16 asks for: λ and A against v with a viscoplastic τ, in the manner of figure 5(b).
+"""The velocity study of the viscoplastic rate: λ and A against v with a viscoplastic τ, in the manner of figure 5(b).
 
     python docs/viscoplastic_study.py [--quick] [--force]
 

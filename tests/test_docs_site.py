@@ -17,9 +17,14 @@ ROOT = Path(__file__).resolve().parent.parent
 pytest.importorskip("mkdocs", reason="the docs extra (pip install -e '.[docs]'; the test extra includes it)")
 
 
+#: where a build could write into the checkout: mkdocs' default site folder, mkdocs-jupyter's cache, and the
+#: folders it reads (other tests running beside this one write their own caches elsewhere)
+WATCHED = ("site", ".cache", "docs", "notebooks", "mkdocs.yml")
+
+
 def _tracked_and_untracked_state():
-    out = subprocess.run(["git", "status", "--porcelain", "--ignored", "--untracked-files=all"], cwd=ROOT,
-                         capture_output=True, text=True)
+    out = subprocess.run(["git", "status", "--porcelain", "--ignored", "--untracked-files=all", "--", *WATCHED],
+                         cwd=ROOT, capture_output=True, text=True)
     return out.stdout if out.returncode == 0 else None
 
 
@@ -45,6 +50,7 @@ def test_build_writes_nothing_into_the_repository(site):
     if before is None:
         pytest.skip("not a git checkout")
     assert after == before
+    assert not (ROOT / "site").exists() and not (ROOT / ".cache" / "mkdocs-jupyter").exists()
 
 
 def test_site_has_the_model_the_api_and_the_notebooks(site):

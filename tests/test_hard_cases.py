@@ -1,4 +1,4 @@
-"""Hard cases stay numerically stable (issue 5, item 3), mostly through ``rippljax simulate --json``.
+"""Hard cases stay numerically stable, mostly through ``rippljax simulate --json``.
 
 What is "physically right" comes from the dimensionless form (docs/model.md section 2):
 λ/σ and A·v/(Nσ) depend on Γ = N0/(kσv) and L/σ alone, so an extreme N, v, k or σ

@@ -1,4 +1,4 @@
-"""Invariants as property tests (issue 5, item 4), over random parameters drawn by hypothesis.
+"""Invariants as property tests, over random parameters drawn by hypothesis.
 
 - The exact symmetries of docs/model.md section 2: (N0, k) → c(N0, k) and
   (N, N0, v) → c(N, N0, v) leave λ and A unchanged; N alone scales every height

@@ -1,4 +1,4 @@
-"""The viscoplastic indentation rate (docs/model.md section 8, issue 16) against its closed forms.
+"""The viscoplastic indentation rate (docs/model.md section 8) against its closed forms.
 
 The law: an exposure e(x, t) with ∂e/∂t = exp(−(x − x0)²/(2σ²)), and eq. (1)'s
 rate scaled by r = exp(−e(x0, t)/τ), one factor for the whole kernel. Closed forms:
