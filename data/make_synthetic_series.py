@@ -12,7 +12,7 @@ scene, rippljax.simulate, SmoothTracker, float64, lines of 16 λ and at least
   one load, 10 velocities, with the lateral force maximum.
 - synthetic_viscoplastic_series_noisefree.csv / synthetic_viscoplastic_series.csv:
   one load, 13 velocities from 0.1 to 9 µm/s with a viscoplastic τ = 0.08 s
-  (issue 16; vτ/σ = 0.18 … 16), with the lateral force maximum: the slow rows sit in
+  (vτ/σ = 0.18 … 16), with the lateral force maximum: the slow rows sit in
   the saturated regime (λ ≈ 370 nm, A ≈ 4.07 nm ≈ 0.64 Nτ), which is what lets a fit
   identify τ (``rippljax fit FILE --tau free``; docs/sections/viscoplastic.md).
 
@@ -85,7 +85,7 @@ def make(name, truth, rows, with_force, rng, force, seed=SEED):
             "SYNTHETIC DATA, NOT A MEASUREMENT: made by data/make_synthetic_series.py with rippljax.simulate",
             f"truth: {truth_text}; pile-up 1d; "
             + ("N = n_F F_N, N0 = u_F F_N" if "n_F_nm_s_per_nN" in truth else "N, N0 constant (one load)")
-            + ("" if tau is None else "; viscoplastic rate exp(-e(x0)/tau) (DESIGN.md section 8)"),
+            + ("" if tau is None else "; viscoplastic rate exp(-e(x0)/tau) (docs/model.md section 8)"),
             f"Gamma per row: {', '.join(f'{g:.4f}' for g in Gamma)}",
         ] + ([] if tau is None else [
             f"v tau/sigma per row: {', '.join(f'{t:.4g}' for t in v * tau * 1e3 / sigma)}",
