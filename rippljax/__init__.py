@@ -11,7 +11,7 @@ from .sweeps import SweepResult, sweep
 from .regimes import CriticalValue, RegimeBounds, classify, critical_gamma, critical_value, criterion_gamma, regime_bounds
 from .sensitivity import Elasticities, elasticities
 from .image_observables import ImageObservables, observe_image
-from .scans import Passes, RasterImage, Strokes, passes, raster
+from .scans import Passes, RasterBatch, RasterImage, Strokes, passes, raster, raster_batch, raster_ensemble
 
 __all__ = [
     "AbstractTipSolver",
@@ -20,11 +20,14 @@ __all__ = [
     "Elasticities",
     "ImageObservables",
     "Passes",
+    "RasterBatch",
     "RasterImage",
     "Strokes",
     "observe_image",
     "passes",
     "raster",
+    "raster_batch",
+    "raster_ensemble",
     "RegimeBounds",
     "SweepResult",
     "classify",

@@ -117,7 +117,9 @@ class Plan(NamedTuple):
     line, backward, first, last, node_offset: per stroke of one frame, the scan
     line, its direction, whether it is the line's first or last stroke, and the
     line's start offset in grid nodes; n_lines, frames; neighbours: K, the
-    earlier lines a line feels; n_pixels: columns of the image; progress: report
+    earlier lines a line feels; n_pixels: columns of the image; max_offset: the
+    largest start offset (nodes) the program's grid holds (the image's grid is
+    the line's and max_offset nodes more); progress: report
     each stroke on stderr; checkpoint: checkpoint every stroke (backprop stores
     the carry once per stroke and recomputes the stroke; off only to measure
     what it saves); carry_exposure: the viscoplastic exposure is carried between
@@ -134,6 +136,7 @@ class Plan(NamedTuple):
     frames: int
     neighbours: int
     n_pixels: int
+    max_offset: int
     progress: bool = False
     checkpoint: bool = True
     carry_exposure: bool = False
@@ -150,9 +153,14 @@ class Plan(NamedTuple):
     def one_stroke_per_line(self) -> bool:
         return all(self.first) and all(self.last)
 
-    @property
-    def max_offset(self) -> int:
-        return max(self.node_offset)
+    def without_offsets(self) -> "Plan":
+        """The plan less its start offsets: the static key of the compiled program.
+
+        The offsets enter the program as a traced argument (the grid's extent,
+        ``max_offset``, stays static), so images that differ only in where their
+        lines start share one compiled program, and a batch of them is one ``vmap``.
+        """
+        return self._replace(node_offset=())
 
 
 class Strokes(NamedTuple):
@@ -222,6 +230,76 @@ class RasterImage(NamedTuple):
         if image not in heights:
             raise ValueError(f"image: expected one of {tuple(heights)}, got {image!r}")
         return imobs.observe_image(heights[image], self.pixel_nm, self.spacing_nm, trim=trim)
+
+
+class RasterBatch(NamedTuple):
+    """B raster images simulated as one compiled, ``vmap``-ed program (:func:`raster_batch`).
+
+    The members share the number of lines, pattern, retrace, passes, frames, σ and
+    the line length (they fix the pixel grid and the program's shapes); they may
+    differ in the scene's numbers (N, N0, k, v, τ), in their lines' start offsets
+    and, with ``neighbours`` given, in the spacing. The arrays have a leading axis
+    B; the pixel grid spans the widest member, and member i's own image is its
+    first ``n_pixels[i]`` columns: :meth:`member` gives it as the
+    :class:`RasterImage` that :func:`raster` of that member alone returns.
+
+    height_nm, as_scanned_nm, deposit_nm: (B, n_lines, P); x_nm: (B, P), each
+    member's pixel positions (nm from its earliest-starting line); y_nm: (B,
+    n_lines); pixel_nm: (B,); spacing_nm: each member's Δy as given; x_line_nm:
+    (B, G); offsets_nm: (B, n_lines) the start offsets as used; n_pixels: (B,)
+    each member's own columns; strokes: every stroke, arrays with a leading B;
+    complete: (B,) every stroke of the member complete; scenes: each member's
+    scene; pattern, retrace, passes, frames.
+    """
+
+    height_nm: jax.Array
+    as_scanned_nm: jax.Array
+    deposit_nm: jax.Array
+    x_nm: jax.Array
+    y_nm: jax.Array
+    pixel_nm: jax.Array
+    spacing_nm: tuple
+    x_line_nm: jax.Array
+    offsets_nm: np.ndarray
+    n_pixels: np.ndarray
+    strokes: Strokes
+    complete: jax.Array
+    scenes: tuple
+    pattern: str
+    retrace: bool
+    passes: int
+    frames: int
+
+    @property
+    def size(self) -> int:
+        """B, the members."""
+        return len(self.scenes)
+
+    def member(self, i: int) -> RasterImage:
+        """Member ``i`` as a :class:`RasterImage`, cropped to its own pixels."""
+        if isinstance(i, bool) or not isinstance(i, (int, np.integer)) or not -self.size <= i < self.size:
+            raise ValueError(f"i: expected a member index in [0, {self.size}), got {i!r}")
+        i, n = int(i) % self.size, int(self.n_pixels[i])
+
+        def take(a):
+            return None if a is None else a[i]
+
+        st = self.strokes
+        strokes = st._replace(observables=jax.tree_util.tree_map(take, st.observables), landing_nm=take(st.landing_nm),
+                              profile_nm=take(st.profile_nm), complete=take(st.complete),
+                              lateral_force_nN=take(st.lateral_force_nN), support_nm=take(st.support_nm),
+                              exposure_s=take(st.exposure_s))
+        return RasterImage(
+            height_nm=self.height_nm[i, :, :n], as_scanned_nm=self.as_scanned_nm[i, :, :n],
+            deposit_nm=self.deposit_nm[i, :, :n], x_nm=self.x_nm[i, :n], y_nm=self.y_nm[i], pixel_nm=self.pixel_nm[i],
+            spacing_nm=self.spacing_nm[i], x_line_nm=self.x_line_nm[i], offsets_nm=self.offsets_nm[i], strokes=strokes,
+            complete=self.complete[i], scene=self.scenes[i], pattern=self.pattern, retrace=self.retrace,
+            passes=self.passes, frames=self.frames)
+
+    def observables(self, image: str = "final", *, trim: float = imobs.STEADY_TRIM) -> imobs.ImageObservables:
+        """Each member's image observables (:meth:`RasterImage.observables`), stacked: leaves of leading size B."""
+        each = [self.member(i).observables(image, trim=trim) for i in range(self.size)]
+        return jax.tree_util.tree_map(lambda *leaves: jnp.stack(leaves), *each)
 
 
 class Passes(NamedTuple):
@@ -348,7 +426,7 @@ def plan_scan(scene: Scene, layout: Layout, n_lines, spacing_nm, *, pattern="ras
             last.append(s == len(dirs) - 1)
             offset.append(nodes[m])
     plan = Plan(tuple(line), tuple(backward), tuple(first), tuple(last), tuple(offset), n_lines, frames, neighbours,
-                n_pixels, bool(progress),
+                n_pixels, max(nodes), bool(progress),
                 carry_exposure=exposure == "carried" and scene.indentation_tau_s is not None)
     return plan, used
 
@@ -402,8 +480,11 @@ def _mirror_exposure(fields: Fields) -> Fields:
     return Fields(fields.dW[::-1], -fields.d2W[::-1])
 
 
-def _program(scene: Scene, solver: AbstractTipSolver, spacing_nm, layout: Layout, plan: Plan):
+def _program(scene: Scene, solver: AbstractTipSolver, spacing_nm, layout: Layout, plan: Plan, stroke_offsets=None):
     """The scan program (traced): per-stroke outputs and the deposits of every line, on the image's grid.
+
+    ``stroke_offsets``: each stroke's start offset in grid nodes (int32, at most ``plan.max_offset``;
+    traced, so that offsets do not select the program); default ``plan.node_offset``.
 
     With ``plan.carry_exposure`` the exposure e, e′ (units of σ/v) goes the deposit's way: a ring of the
     recent lines' own exposures, the weighted sum under a line's first stroke, the stroke before's under
@@ -430,8 +511,10 @@ def _program(scene: Scene, solver: AbstractTipSolver, spacing_nm, layout: Layout
     if carry_e:  # the scene's initial exposure under every line (fresh material without one)
         E0 = Fields(jnp.zeros(Gi, dtype), jnp.zeros(Gi, dtype)) if scene.initial_exposure is None else \
             initial_exposure_fields(scene, length + plan.max_offset * dx, Gi)
+    if stroke_offsets is None:
+        stroke_offsets = jnp.asarray(plan.node_offset, jnp.int32)
     xs = (jnp.arange(plan.n_strokes), jnp.asarray(plan.line, jnp.int32), jnp.asarray(plan.backward),
-          jnp.asarray(plan.first), jnp.asarray(plan.last), jnp.asarray(plan.node_offset, jnp.int32))
+          jnp.asarray(plan.first), jnp.asarray(plan.last), stroke_offsets)
     total = plan.n_strokes * plan.frames
 
     def zeros_g(n):
@@ -507,7 +590,7 @@ def _program(scene: Scene, solver: AbstractTipSolver, spacing_nm, layout: Layout
         return ys
 
     last_stroke = np.flatnonzero(np.asarray(plan.last))  # the last stroke of each line, in line order
-    offsets = jnp.asarray(plan.node_offset, jnp.int32)[last_stroke]
+    offsets = stroke_offsets[last_stroke]
 
     def line_totals(d):
         return jax.vmap(lambda a, b, k: _embed(Fields(a, b), k, Gi))(d.dW[last_stroke], d.d2W[last_stroke], offsets)
@@ -548,9 +631,9 @@ def _pixels(W, dW, dx, n_pixels: int):
     return jax.vmap(lambda xi: hermite(W, dW, origin, dx, xi)[0])(x)
 
 
-@functools.partial(jax.jit, static_argnames=("layout", "plan"))
-def _image(scene: Scene, solver: AbstractTipSolver, spacing_nm, layout: Layout, plan: Plan):
-    ys, T, W0, F0, dx, w = _program(scene, solver, spacing_nm, layout, plan)
+def _image_of(scene: Scene, solver: AbstractTipSolver, spacing_nm, stroke_offsets, layout: Layout, plan: Plan):
+    """One image's arrays (traced): the program, its pixels and every stroke's observables."""
+    ys, T, W0, F0, dx, w = _program(scene, solver, spacing_nm, layout, plan, stroke_offsets)
     dtype = dx.dtype
     sigma, scale = scene.sigma_nm, scene.height_scale_nm
     n, K, G = plan.n_lines, plan.neighbours, layout.n_nodes
@@ -574,7 +657,7 @@ def _image(scene: Scene, solver: AbstractTipSolver, spacing_nm, layout: Layout, 
 
     # per stroke (all frames, in order): the surface along the line's own grid and the simulator's observables
     flat_ys = jax.tree_util.tree_map(lambda a: a.reshape((-1,) + a.shape[2:]), ys)
-    k_all = jnp.tile(jnp.asarray(plan.node_offset, jnp.int32), plan.frames)
+    k_all = jnp.tile(stroke_offsets, plan.frames)
     back_all = jnp.tile(jnp.asarray(plan.backward), plan.frames)
     profile = scale * jax.vmap(lambda W, k: lax.dynamic_slice_in_dim(W, k, G))(flat_ys["W"], k_all)
     xi = grid_origin(dtype) + jnp.arange(G) * dx
@@ -609,6 +692,15 @@ def _image(scene: Scene, solver: AbstractTipSolver, spacing_nm, layout: Layout, 
     return dict(height=height, as_scanned=as_scanned, deposit=deposit, x=jnp.arange(plan.n_pixels) * dx * sigma,
                 pixel=dx * sigma, x_line=xi * sigma, obs=obs, landing=landing_nm, profile=profile,
                 complete=flat_ys["complete"], force=force, support=support_lab, exposure=exposure_s)
+
+
+_image_jit = jax.jit(_image_of, static_argnames=("layout", "plan"))
+
+
+def _image(scene: Scene, solver: AbstractTipSolver, spacing_nm, layout: Layout, plan: Plan):
+    """One image's arrays: the compiled program of ``plan`` less its offsets, the offsets as an argument."""
+    return _image_jit(scene, solver, spacing_nm, jnp.asarray(plan.node_offset, jnp.int32), layout,
+                      plan.without_offsets())
 
 
 def raster(scene: Scene, n_lines: int, spacing_nm, *, pattern: str = "raster", retrace: bool = False,
@@ -676,6 +768,159 @@ def raster(scene: Scene, n_lines: int, spacing_nm, *, pattern: str = "raster", r
         x_line_nm=out["x_line"], offsets_nm=used, strokes=strokes, complete=complete, scene=scene, pattern=pattern,
         retrace=bool(retrace), passes=int(passes), frames=int(frames),
     )
+
+
+def _per_member(name, value, ndim_one):
+    """``value`` as a list of per-member values (``[value]`` when it is one, shared by every member)."""
+    if value is None or jnp.ndim(value) < ndim_one:
+        return [value]
+    if jnp.ndim(value) > ndim_one:
+        raise ValueError(f"{name}: expected one value per member (ndim {ndim_one}), got shape {jnp.shape(value)}")
+    return [value[i] for i in range(jnp.shape(value)[0])]
+
+
+def _members(scenes, spacing_nm, offsets_nm):
+    """Each member's (scene, spacing, offsets), shared ones repeated; ValueError naming a mismatch."""
+    scene_list = [scenes] if isinstance(scenes, Scene) else list(scenes) if isinstance(scenes, (list, tuple)) else None
+    if not scene_list or not all(isinstance(s, Scene) for s in scene_list):
+        raise ValueError(f"scenes: expected a Scene or a non-empty sequence of Scenes, got {type(scenes).__name__}")
+    spacings = _per_member("spacing_nm", spacing_nm, 1)
+    offsets = [None] if offsets_nm is None else _per_member("offsets_nm", np.asarray(offsets_nm, np.float64), 2)
+    given = {"scenes": len(scene_list), "spacing_nm": len(spacings), "offsets_nm": len(offsets)}
+    size = max(given.values())
+    for name, count in given.items():
+        if count not in (1, size):
+            others = ", ".join(f"{n} {c}" for n, c in given.items() if c not in (1, count))
+            raise ValueError(f"{name}: gives {count} members where {others} give another number; "
+                             "give one per member, or one shared by all")
+    return [(scene_list[i % len(scene_list)], spacings[i % len(spacings)], offsets[i % len(offsets)])
+            for i in range(size)]
+
+
+def _stack_scenes(scenes):
+    """The members' scenes as one Scene whose leaves have a leading axis B; ValueError if they differ in kind."""
+    first = jax.tree_util.tree_structure(scenes[0])
+    for i, s in enumerate(scenes):
+        if jax.tree_util.tree_structure(s) != first:
+            raise ValueError(f"scenes: member {i} differs from member 0 in kind (pile-up law, outputs, or which of "
+                             "τ, initial surface, initial exposure it has); a batch shares one program")
+    try:
+        return jax.tree_util.tree_map(lambda *leaves: jnp.stack([jnp.asarray(x) for x in leaves]), *scenes)
+    except (TypeError, ValueError):
+        raise ValueError("scenes: the members' initial surfaces or exposures must be sampled on grids of one "
+                         "size") from None
+
+
+@functools.partial(jax.jit, static_argnames=("layout", "plan"))
+def _images(scenes: Scene, solver: AbstractTipSolver, spacing_nm, stroke_offsets, layout: Layout, plan: Plan):
+    """Every member's image arrays: :func:`_image_of` under ``vmap`` over scenes, spacings and offsets."""
+    return jax.vmap(lambda s, dy, k: _image_of(s, solver, dy, k, layout, plan))(scenes, spacing_nm, stroke_offsets)
+
+
+def raster_batch(scenes, n_lines: int, spacing_nm, *, offsets_nm=None, pattern: str = "raster",
+                 retrace: bool = False, passes: int = 1, frames: int = 1, solver: AbstractTipSolver | None = None,
+                 layout: Layout | None = None, neighbours: int | None = None, exposure: str = "reset",
+                 throw: bool = True) -> RasterBatch:
+    """B images of ``n_lines`` lines as one compiled, ``vmap``-ed program (an ensemble, a stencil of scenes).
+
+    Each member is the image :func:`raster` gives for that member alone (the same
+    arguments otherwise). What varies across members is traced: the scenes'
+    numbers, the spacing and the start offsets; what fixes the shapes is shared.
+
+    Arguments:
+        scenes: a :class:`Scene` shared by every member, or one per member; they
+            share σ, the line length, the pile-up law and which of τ, an initial
+            surface, an initial exposure they have.
+        n_lines, pattern, retrace, passes, frames, solver, layout, exposure: as for
+            :func:`raster`, shared.
+        spacing_nm: Δy (nm), shared or one per member (then pass ``neighbours``:
+            the ring of neighbouring lines is one size for the batch).
+        offsets_nm: None (every line at x = 0), one offset per line shared by the
+            members, or a (B, n_lines) array: each member's lines' starts (nm).
+        neighbours: K, as for :func:`raster`.
+        throw: raise when a stroke of a member ended short.
+
+    Returns:
+        A :class:`RasterBatch`; ``.observables()`` gives each member's image observables.
+    """
+    solver = SmoothTracker() if solver is None else solver
+    if not isinstance(exposure, str) or exposure not in EXPOSURES:
+        raise ValueError(f"exposure: expected one of {EXPOSURES}, got {exposure!r}")
+    members = _members(scenes, spacing_nm, offsets_nm)
+    for scene, *_ in members:
+        validate_scene(scene)
+        solver.validate(scene)
+    L = None
+    if layout is None:
+        L = concrete_length_over_sigma(members[0][0])
+        layout = layout_for(L, solver)
+    plans, used = [], []
+    for i, (scene, dy, off) in enumerate(members):
+        if _concrete_float(scene.sigma_nm, "sigma_nm") != _concrete_float(members[0][0].sigma_nm, "sigma_nm") or \
+                _concrete_float(scene.length_um, "length_um") != _concrete_float(members[0][0].length_um, "length_um"):
+            raise ValueError(f"sigma_nm/length_um: member {i} has another σ or line length than member 0; they set "
+                             "the pixel grid, which the members share")
+        plan, offsets = plan_scan(scene, layout, n_lines, dy, pattern=pattern, retrace=retrace, passes=passes,
+                                  frames=frames, offsets_nm=off, neighbours=neighbours, length_over_sigma=L,
+                                  exposure=exposure)
+        plans.append(plan)
+        used.append(offsets)
+    widest = max(plans, key=lambda p: p.max_offset).without_offsets()
+    for i, plan in enumerate(plans):
+        if plan.without_offsets()._replace(max_offset=0, n_pixels=0) != widest._replace(max_offset=0, n_pixels=0):
+            raise ValueError(f"neighbours: member {i}'s spacing gives {plan.neighbours} neighbouring lines, member "
+                             f"0's {plans[0].neighbours}; with spacings that differ pass neighbours")
+    dtype = jnp.result_type(float)
+    spacings = jnp.stack([jnp.asarray(dy, dtype) for _, dy, _ in members])
+    stroke_offsets = jnp.asarray(np.stack([p.node_offset for p in plans]), jnp.int32)
+    out = _images(_stack_scenes([m[0] for m in members]), solver, spacings, stroke_offsets, layout, widest)
+    complete = jnp.all(out["complete"], axis=1)
+    if throw:
+        try:
+            short = ~np.asarray(complete)
+        except jax.errors.ConcretizationTypeError:
+            short = np.zeros(len(members), bool)
+        if short.any():
+            i = int(np.argmax(short))
+            bad = int(np.argmin(np.asarray(out["complete"][i])))
+            raise ValueError(f"length_um: {ended_short_message(f'stroke {bad} of member {i} of the batch')}")
+    strokes = Strokes(
+        line=np.tile(np.asarray(widest.line), widest.frames),
+        frame=np.repeat(np.arange(widest.frames), widest.n_strokes),
+        backward=np.tile(np.asarray(widest.backward), widest.frames),
+        observables=out["obs"], landing_nm=out["landing"], profile_nm=out["profile"], complete=out["complete"],
+        lateral_force_nN=out["force"], support_nm=out["support"], exposure_s=out["exposure"],
+    )
+    return RasterBatch(
+        height_nm=out["height"], as_scanned_nm=out["as_scanned"], deposit_nm=out["deposit"],
+        x_nm=out["x"] + jnp.asarray(np.stack([u.min() for u in used]))[:, None],
+        y_nm=jnp.stack([jnp.arange(widest.n_lines) * dy for _, dy, _ in members]), pixel_nm=out["pixel"],
+        spacing_nm=tuple(dy for _, dy, _ in members), x_line_nm=out["x_line"], offsets_nm=np.stack(used),
+        n_pixels=np.asarray([p.n_pixels for p in plans]), strokes=strokes, complete=complete,
+        scenes=tuple(m[0] for m in members), pattern=pattern, retrace=bool(retrace), passes=int(passes),
+        frames=int(frames),
+    )
+
+
+def raster_ensemble(scene: Scene, n_lines: int, spacing_nm, n_members: int, *, jitter_nm, seed: int = 0,
+                    **options) -> RasterBatch:
+    """An ensemble of ``n_members`` images of one scene whose lines start at random offsets: :func:`raster_batch`.
+
+    Member i's offsets are row i of ``numpy.random.default_rng(seed).uniform(−jitter_nm, jitter_nm,
+    (n_members, n_lines))`` (nm, rounded to the grid), so member 0 is the image ``rippljax raster
+    --jitter-nm J --seed S`` simulates. Where the raster is chaotic (docs/sections/raster.md, the
+    determinism map) the image observables are a distribution over such offsets, and the ensemble
+    samples it. ``options``: the other arguments of :func:`raster_batch`.
+    """
+    if isinstance(n_members, bool) or not isinstance(n_members, (int, np.integer)) or n_members < 1:
+        raise ValueError(f"n_members: expected a whole number of members >= 1, got {n_members!r}")
+    jitter = _concrete_float(jitter_nm, "jitter_nm")
+    if jitter is None or not (math.isfinite(jitter) and jitter >= 0):
+        raise ValueError(f"jitter_nm: expected a finite number of nm >= 0, got {jitter_nm!r}")
+    if isinstance(n_lines, bool) or not isinstance(n_lines, (int, np.integer)) or n_lines < 1:
+        raise ValueError(f"n_lines: expected a whole number of lines >= 1, got {n_lines!r}")
+    offsets = np.random.default_rng(seed).uniform(-jitter, jitter, (int(n_members), int(n_lines)))
+    return raster_batch(scene, n_lines, spacing_nm, offsets_nm=offsets, **options)
 
 
 def passes(scene: Scene, n_passes: int, *, retrace: bool = False, solver: AbstractTipSolver | None = None,
