@@ -771,12 +771,17 @@ def raster(scene: Scene, n_lines: int, spacing_nm, *, pattern: str = "raster", r
 
 
 def _per_member(name, value, ndim_one):
-    """``value`` as a list of per-member values (``[value]`` when it is one, shared by every member)."""
-    if value is None or jnp.ndim(value) < ndim_one:
+    """``value`` as a list of per-member values: ``[value]`` when it is one shared by every member (ndim
+    ``ndim_one - 1``), its rows when it has one per member (a list, tuple or array of ndim ``ndim_one``)."""
+    if isinstance(value, (list, tuple)) and ndim_one == 1:
+        return list(value)
+    ndim = np.ndim(value)
+    if ndim == ndim_one - 1:
         return [value]
-    if jnp.ndim(value) > ndim_one:
-        raise ValueError(f"{name}: expected one value per member (ndim {ndim_one}), got shape {jnp.shape(value)}")
-    return [value[i] for i in range(jnp.shape(value)[0])]
+    if ndim != ndim_one:
+        raise ValueError(f"{name}: expected one shared by every member or one per member (ndim {ndim_one - 1} or "
+                         f"{ndim_one}), got shape {np.shape(value)}")
+    return [value[i] for i in range(np.shape(value)[0])]
 
 
 def _members(scenes, spacing_nm, offsets_nm):
@@ -785,7 +790,13 @@ def _members(scenes, spacing_nm, offsets_nm):
     if not scene_list or not all(isinstance(s, Scene) for s in scene_list):
         raise ValueError(f"scenes: expected a Scene or a non-empty sequence of Scenes, got {type(scenes).__name__}")
     spacings = _per_member("spacing_nm", spacing_nm, 1)
-    offsets = [None] if offsets_nm is None else _per_member("offsets_nm", np.asarray(offsets_nm, np.float64), 2)
+    try:
+        offsets = [None] if offsets_nm is None else _per_member("offsets_nm", np.asarray(offsets_nm, np.float64), 2)
+    except (TypeError, ValueError, jax.errors.TracerArrayConversionError, jax.errors.ConcretizationTypeError) as e:
+        if str(e).startswith("offsets_nm"):
+            raise
+        raise ValueError("offsets_nm: expected concrete numbers (nm): one offset per line, shared or one row per "
+                         "member") from None
     given = {"scenes": len(scene_list), "spacing_nm": len(spacings), "offsets_nm": len(offsets)}
     size = max(given.values())
     for name, count in given.items():
