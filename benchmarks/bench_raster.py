@@ -25,9 +25,20 @@ Stages:
    the FD spread is reported);
 4. the memory of that gradient: XLA's ``memory_analysis()`` temp size of the
    compiled ``jacrev`` for 8, 16 and 32 lines, with every stroke checkpointed
-   (the default) and without.
+   (the default) and without;
+5. an ensemble: 8 images of 24 lines of 5 µm (σ = 50 nm, k = 2 N/m,
+   v = 10 µm/s, Γ = 0.6, Δy = 40 nm, start offsets uniform in ±20 nm, a
+   different set per image) by ``rj.raster_ensemble`` (one ``vmap``-ed
+   program), against the same 8 images by ``rj.raster`` one after another and
+   against the batch driver's line rate (``rj.sweep`` of 32 distinct 5 µm
+   lines in one chunk, as ``bench_sweep.py``'s cost-per-line row), warm
+   medians, interleaved in one run; strokes per second of each (target: the
+   ensemble ≥ the batch driver's lines per second). Its table is the block
+   ``raster-ensemble`` (``benchmarks/readme_tables.py`` copies it into
+   docs/sections/raster.md).
 
 Every stage is guarded: a failing stage is an error row, the others still run.
+Stages left out by ``--skip`` keep their results from the existing output file.
 """
 
 from __future__ import annotations
@@ -43,11 +54,14 @@ import time
 import traceback
 from pathlib import Path
 
+import benchlib
+
 HERE = Path(__file__).resolve().parent
 RESULTS = HERE / "results"
 
 FIGURE_2 = dict(N_nm_s=95.0, N0_J_s=0.56e-12, k_N_m=2.0, v_um_s=10.0, sigma_nm=50.0, length_um=10.0)
 FD_STEPS = (1e-2, 1e-3, 1e-4, 1e-5)
+STAGES = ("image", "gradient", "memory", "ensemble")
 
 
 def _float(x):
@@ -168,6 +182,83 @@ def stage_memory(rj, jax, jnp, np):
     return out
 
 
+ENSEMBLE = dict(members=8, wide_members=32, sweep_lines=32, n_lines=24, length_um=5.0, spacing_nm=40.0, Gamma=0.6,
+                jitter_nm=20.0, seed=0)
+
+
+def stage_ensemble(rj, jax, np, repeats):
+    e = ENSEMBLE
+    scene = rj.make_scene(N_nm_s=100.0, N0_J_s=rj.model.groups.n0_for_gamma(e["Gamma"], 2.0, 50.0, 10.0), k_N_m=2.0,
+                          v_um_s=10.0, sigma_nm=50.0, length_um=e["length_um"])
+    n, B, wide = e["n_lines"], e["members"], e["wide_members"]
+
+    def ensemble(members):
+        return rj.raster_ensemble(scene, n, e["spacing_nm"], members, jitter_nm=e["jitter_nm"], seed=e["seed"])
+
+    t0 = time.perf_counter()
+    batch = ensemble(B)
+    jax.block_until_ready(batch.height_nm)
+    first = time.perf_counter() - t0
+
+    def run_singles():
+        for row in batch.offsets_nm:
+            jax.block_until_ready(rj.raster(scene, n, e["spacing_nm"], offsets_nm=row).height_nm)
+
+    def run_sweep(lines):  # distinct lines of the batch driver (each its own Γ) in one chunk, as bench_sweep.py
+        k = np.linspace(1.4, 2.2, lines)
+        return lambda: rj.sweep(scene, {"k_N_m": k}, chunk_size=lines, progress=False)
+
+    runs = {  # name: (what, strokes or lines per call, the call)
+        "ensemble": (f"`rj.raster_ensemble`: {B} images as one program", B * n,
+                     lambda: jax.block_until_ready(ensemble(B).height_nm)),
+        "singles": (f"`rj.raster` × {B}, one after another", B * n, run_singles),
+        "sweep": (f"batch driver (`rj.sweep`): {e['sweep_lines']} distinct {e['length_um']:g} µm lines in one chunk "
+                  "(`bench_sweep.py`'s cost-per-line row)", e["sweep_lines"], run_sweep(e["sweep_lines"])),
+        "sweep_narrow": (f"batch driver: {B} distinct lines in one chunk (as many lanes as the ensemble)", B,
+                         run_sweep(B)),
+        "ensemble_wide": (f"`rj.raster_ensemble`: {wide} images as one program", wide * n,
+                          lambda: jax.block_until_ready(ensemble(wide).height_nm)),
+    }
+    t0 = time.perf_counter()
+    run_singles()
+    singles_first = time.perf_counter() - t0
+    for name in ("sweep", "sweep_narrow", "ensemble_wide"):
+        runs[name][2]()
+    times = {name: [] for name in runs}
+    for _ in range(repeats):  # interleaved, so that the load of a shared machine falls on each alike
+        for name, (_, _, fn) in runs.items():
+            times[name].append(_median_time(fn, 1)[0])
+    t0 = time.perf_counter()
+    obs = batch.observables()
+    jax.block_until_ready(obs.amplitude_nm)
+    observables_first_s = time.perf_counter() - t0
+    observables_s = _median_time(lambda: jax.block_until_ready(batch.observables().amplitude_nm), repeats)[0]
+    med = {name: statistics.median(t) for name, t in times.items()}
+    rate = {name: runs[name][1] / med[name] for name in runs}
+    out = dict(e, first_call_s=first, singles_first_s=singles_first, times_s=times, warm_s=med,
+               strokes_per_s=rate, observables_s=observables_s, observables_first_s=observables_first_s, complete=bool(np.all(np.asarray(batch.complete))),
+               amplitude_nm=np.asarray(obs.amplitude_nm).tolist(), wavelength_nm=np.asarray(obs.wavelength_nm).tolist())
+    m = benchlib.machine_info()
+    what = (f"Images of {n} lines of {e['length_um']:g} µm (σ 50 nm, k 2 N/m, v 10 µm/s, Γ {e['Gamma']}, "
+            f"Δy {e['spacing_nm']:g} nm, start offsets uniform in ±{e['jitter_nm']:g} nm, one set per image); float32, "
+            f"the default SmoothTracker, one CPU device; warm medians of {repeats}, interleaved in one run on a "
+            "machine shared with other work (the load below). Measured by")
+    rows = [(what_, f"{med[name]:.2f} s", f"{rate[name]:.0f}") for name, (what_, _, _) in runs.items()]
+    table_md = (benchlib.caption("bench_raster.py", m, False, what) + "\n\n"
+                + benchlib.markdown_table(("run", "warm", "strokes (lines) per s"), rows) + "\n\n"
+                + f"The {B}-image ensemble runs {med['singles'] / med['ensemble']:.2f}× as fast as the images one by "
+                f"one, at {rate['ensemble'] / rate['sweep_narrow']:.2f}× the batch driver's line rate per stroke at "
+                f"as many lanes ({B}) and at {rate['ensemble'] / rate['sweep']:.2f}× its rate at "
+                f"{e['sweep_lines']} lanes (target ≥ 1); {wide} images reach "
+                f"{rate['ensemble_wide'] / rate['sweep']:.2f}× the latter. First call {first:.1f} s (compile "
+                f"included; the {B} single images {singles_first:.1f} s, one compile: offsets no longer select "
+                f"the program); the {B} members' image observables (`.observables()`) {observables_s:.2f} s more warm "
+                f"({observables_first_s:.1f} s the first time: one compile per distinct image width, "
+                f"{len(np.unique(batch.n_pixels))} here).")
+    out["machine"], out["table"] = m, table_md
+    return out
+
+
 def machine(jax, np):
     return {"cpu_count": os.cpu_count(), "affinity": len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else None,
             "platform": platform.platform(), "python": sys.version.split()[0], "jax": jax.__version__,
@@ -222,6 +313,11 @@ def table(results) -> str:
                   + ", ".join(f"{r['fd'][f'{h:g}'][0][0]:.3g}" for h in FD_STEPS)
                   + "): the tip's landing jumps between the wells the earlier lines left, so no gradient is "
                   "reported there.", ""]
+    ens = results.get("ensemble", {})
+    if "error" in ens:
+        lines.append(f"ensemble: error: {ens['error']}")
+    elif ens:
+        lines += ["## An ensemble of images in one program", "", benchlib.block("raster-ensemble", ens["table"]), ""]
     mem = results.get("memory", {})
     if "error" in mem:
         lines.append(f"memory: error: {mem['error']}")
@@ -239,7 +335,7 @@ def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--lines", type=int, default=256)
     parser.add_argument("--repeats", type=int, default=3)
-    parser.add_argument("--skip", nargs="*", default=[], choices=["image", "gradient", "memory"])
+    parser.add_argument("--skip", nargs="*", default=[], choices=STAGES)
     parser.add_argument("--output", default=str(RESULTS / "raster.json"))
     args = parser.parse_args(argv)
     import jax
@@ -248,11 +344,16 @@ def main(argv=None):
 
     import rippljax as rj
 
+    out = Path(args.output)
+    earlier = json.loads(out.read_text()) if out.exists() else {}
     results = {"machine": machine(jax, np)}
     for name, fn in (("image", lambda: stage_image(rj, jax, args.lines, args.repeats)),
                      ("gradient", lambda: stage_gradient(rj, jax, jnp, np)),
-                     ("memory", lambda: stage_memory(rj, jax, jnp, np))):
+                     ("memory", lambda: stage_memory(rj, jax, jnp, np)),
+                     ("ensemble", lambda: stage_ensemble(rj, jax, np, args.repeats))):
         if name in args.skip:
+            if name in earlier:  # a stage not rerun keeps the numbers of the run that measured it
+                results[name] = earlier[name]
             continue
         t0 = time.perf_counter()
         try:
@@ -261,12 +362,24 @@ def main(argv=None):
             results[name] = {"error": f"{type(error).__name__}: {error}", "traceback": traceback.format_exc()}
         results[name]["stage_s"] = time.perf_counter() - t0
         print(f"{name}: {results[name]['stage_s']:.1f} s", file=sys.stderr, flush=True)
+    if "table" in results.get("ensemble", {}):
+        results["tables"] = {"raster-ensemble": results["ensemble"]["table"]}
     text = table(results)
     print(text)
-    out = Path(args.output)
     out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_text(json.dumps(results, indent=1, default=float))
+    out.write_text(json.dumps(_strict(results), indent=1, allow_nan=False))
     out.with_suffix(".md").write_text(text + "\n")
+
+
+def _strict(x):
+    """``x`` as strict JSON: NumPy numbers as Python numbers, NaN and infinities as null."""
+    if isinstance(x, dict):
+        return {str(k): _strict(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [_strict(v) for v in x]
+    if hasattr(x, "item") and callable(x.item):
+        x = x.item()
+    return _float(x) if isinstance(x, float) else x
 
 
 if __name__ == "__main__":

@@ -297,9 +297,21 @@ class RasterBatch(NamedTuple):
             passes=self.passes, frames=self.frames)
 
     def observables(self, image: str = "final", *, trim: float = imobs.STEADY_TRIM) -> imobs.ImageObservables:
-        """Each member's image observables (:meth:`RasterImage.observables`), stacked: leaves of leading size B."""
-        each = [self.member(i).observables(image, trim=trim) for i in range(self.size)]
-        return jax.tree_util.tree_map(lambda *leaves: jnp.stack(leaves), *each)
+        """Each member's image observables (of its own pixels, as :meth:`RasterImage.observables`): leaves of
+        leading size B. The members of one width are measured together (a compiled, ``vmap``-ed
+        :func:`rippljax.observe_image`; equal to the member's own to float32 rounding)."""
+        heights = {"final": self.height_nm, "as_scanned": self.as_scanned_nm, "deposit": self.deposit_nm}
+        if image not in heights:
+            raise ValueError(f"image: expected one of {tuple(heights)}, got {image!r}")
+        spacing = jnp.stack([jnp.asarray(dy, self.pixel_nm.dtype) for dy in self.spacing_nm])
+        measure = jax.vmap(functools.partial(imobs.jit_observe_image, trim=trim))
+        parts, order = [], []
+        for width in np.unique(self.n_pixels):
+            rows = np.flatnonzero(self.n_pixels == width)
+            parts.append(measure(heights[image][rows, :, :width], self.pixel_nm[rows], spacing[rows]))
+            order.append(rows)
+        back = np.argsort(np.concatenate(order))
+        return jax.tree_util.tree_map(lambda *leaves: jnp.concatenate(leaves)[back], *parts)
 
 
 class Passes(NamedTuple):

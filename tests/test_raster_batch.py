@@ -110,7 +110,9 @@ def test_each_member_is_raster_of_that_member_alone(case):
         single = rj.raster(scene, kw["n_lines"], spacing, offsets_nm=offsets, **options)
         member = batch.member(i)
         assert_member_is_the_single_image(member, single)
-        assert float(stacked.amplitude_nm[i]) == float(member.observables().amplitude_nm)
+        for name in ("wavelength_nm", "amplitude_nm", "adjacent_correlation"):
+            np.testing.assert_allclose(float(getattr(stacked, name)[i]), float(getattr(member.observables(), name)),
+                                       rtol=1e-5, err_msg=name)
 
 
 def test_ensemble_member_zero_is_the_command_lines_jitter():
