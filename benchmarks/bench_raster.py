@@ -347,6 +347,8 @@ def main(argv=None):
     out = Path(args.output)
     earlier = json.loads(out.read_text()) if out.exists() else {}
     results = {"machine": machine(jax, np)}
+    if {"image", "gradient", "memory"} <= set(args.skip) and "machine" in earlier:
+        results["machine"] = earlier["machine"]  # the heading's machine is that of the stages carried over
     for name, fn in (("image", lambda: stage_image(rj, jax, args.lines, args.repeats)),
                      ("gradient", lambda: stage_gradient(rj, jax, jnp, np)),
                      ("memory", lambda: stage_memory(rj, jax, jnp, np)),

@@ -10,6 +10,7 @@ from the surface the strokes before it left:
   pattern ``raster`` (every line a trace, with ``retrace`` also a retrace) or
   ``zigzag`` (directions alternate line by line), each line ``passes`` times
   before the tip steps to the next, and the whole image ``frames`` times.
+- :func:`raster_batch`, :func:`raster_ensemble`: B such images in one program.
 
 Physics choices
 ---------------
@@ -68,6 +69,16 @@ carried is its literal reading; reset models a material that recovers between
 strokes (figure 7's τ is the transient of a newly applied load) and keeps the
 results of the scan programs before the choice existed. Without τ both are the
 same program.
+
+Batches. The start offsets enter the compiled program as an argument (the
+grid's extent for them, ``Plan.max_offset``, is static), so images that differ
+only in where their lines start share one program. :func:`raster_batch` runs B
+images, differing in offsets, in the scene's numbers and (with ``neighbours``)
+in the spacing, as one ``vmap`` of that program over the grid of the widest
+member; each member is :func:`raster` of it alone to float32 rounding (the
+vectorised solver rounds its last bits differently). :func:`raster_ensemble`
+draws B sets of random offsets for one scene: where the raster is chaotic the
+image observables are a distribution over them.
 
 Gradients flow to N, N0, k, v, the spacing Δy and h₀ (the strokes are
 checkpointed one by one: backprop stores the carry once per stroke and

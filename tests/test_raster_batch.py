@@ -168,3 +168,12 @@ def test_bad_batches_are_refused_naming_the_argument(kwargs, parameter):
 def test_bad_ensembles_are_refused_naming_the_argument(kwargs, parameter):
     with pytest.raises(ValueError, match=f"^{parameter}"):
         rj.raster_ensemble(SCENE, 3, 60.0, **kwargs)
+
+
+def test_raster_page_shows_the_ensemble_benchmark_block():
+    """docs/sections/raster.md's cost table is the block bench_raster.py writes (benchmarks/readme_tables.py)."""
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parent.parent
+    assert "<!-- table: raster-ensemble -->" in (root / "docs/sections/raster.md").read_text()
+    assert "<!-- table: raster-ensemble -->" in (root / "benchmarks/results/raster.md").read_text()
