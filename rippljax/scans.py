@@ -845,10 +845,15 @@ def _stack_scenes(scenes):
                          "size") from None
 
 
-@functools.partial(jax.jit, static_argnames=("layout", "plan"))
-def _images(scenes: Scene, solver: AbstractTipSolver, spacing_nm, stroke_offsets, layout: Layout, plan: Plan):
-    """Every member's image arrays: :func:`_image_of` under ``vmap`` over scenes, spacings and offsets."""
-    return jax.vmap(lambda s, dy, k: _image_of(s, solver, dy, k, layout, plan))(scenes, spacing_nm, stroke_offsets)
+@functools.partial(jax.jit, static_argnames=("layout", "plan", "scene_axis"))
+def _images(scenes: Scene, solver: AbstractTipSolver, spacing_nm, stroke_offsets, layout: Layout, plan: Plan,
+            scene_axis):
+    """Every member's image arrays: :func:`_image_of` under ``vmap`` over scenes (``scene_axis`` 0: one per
+    member, stacked; None: one shared), spacings and offsets, with each member's line positions (``y``)."""
+    def one(scene, dy, k):
+        return _image_of(scene, solver, dy, k, layout, plan) | {"y": jnp.arange(plan.n_lines) * dy}
+
+    return jax.vmap(one, in_axes=(scene_axis, 0, 0))(scenes, spacing_nm, stroke_offsets)
 
 
 def raster_batch(scenes, n_lines: int, spacing_nm, *, offsets_nm=None, pattern: str = "raster",
@@ -881,7 +886,8 @@ def raster_batch(scenes, n_lines: int, spacing_nm, *, offsets_nm=None, pattern: 
     if not isinstance(exposure, str) or exposure not in EXPOSURES:
         raise ValueError(f"exposure: expected one of {EXPOSURES}, got {exposure!r}")
     members = _members(scenes, spacing_nm, offsets_nm)
-    for scene, *_ in members:
+    distinct = list({id(scene): scene for scene, *_ in members}.values())
+    for scene in distinct:
         validate_scene(scene)
         solver.validate(scene)
     L = None
@@ -905,9 +911,14 @@ def raster_batch(scenes, n_lines: int, spacing_nm, *, offsets_nm=None, pattern: 
             raise ValueError(f"neighbours: member {i}'s spacing gives {plan.neighbours} neighbouring lines, member "
                              f"0's {plans[0].neighbours}; with spacings that differ pass neighbours")
     dtype = jnp.result_type(float)
-    spacings = jnp.stack([jnp.asarray(dy, dtype) for _, dy, _ in members])
+    try:
+        spacings = jnp.asarray(np.asarray([float(dy) for _, dy, _ in members]), dtype)
+    except (TypeError, jax.errors.ConcretizationTypeError, jax.errors.TracerArrayConversionError):
+        spacings = jnp.stack([jnp.asarray(dy, dtype) for _, dy, _ in members])
     stroke_offsets = jnp.asarray(np.stack([p.node_offset for p in plans]), jnp.int32)
-    out = _images(_stack_scenes([m[0] for m in members]), solver, spacings, stroke_offsets, layout, widest)
+    shared = len(distinct) == 1
+    out = _images(distinct[0] if shared else _stack_scenes([m[0] for m in members]), solver, spacings,
+                  stroke_offsets, layout, widest, None if shared else 0)
     complete = jnp.all(out["complete"], axis=1)
     if throw:
         try:
@@ -927,8 +938,7 @@ def raster_batch(scenes, n_lines: int, spacing_nm, *, offsets_nm=None, pattern: 
     )
     return RasterBatch(
         height_nm=out["height"], as_scanned_nm=out["as_scanned"], deposit_nm=out["deposit"],
-        x_nm=out["x"] + jnp.asarray(np.stack([u.min() for u in used]))[:, None],
-        y_nm=jnp.stack([jnp.arange(widest.n_lines) * dy for _, dy, _ in members]), pixel_nm=out["pixel"],
+        x_nm=out["x"] + np.asarray([u.min() for u in used])[:, None], y_nm=out["y"], pixel_nm=out["pixel"],
         spacing_nm=tuple(dy for _, dy, _ in members), x_line_nm=out["x_line"], offsets_nm=np.stack(used),
         n_pixels=np.asarray([p.n_pixels for p in plans]), strokes=strokes, complete=complete,
         scenes=tuple(m[0] for m in members), pattern=pattern, retrace=bool(retrace), passes=int(passes),
