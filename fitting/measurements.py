@@ -33,6 +33,10 @@ from typing import NamedTuple
 
 import numpy as np
 
+from rippljax import arguments as arg
+from rippljax.model.limits import MAX_ABS_HEIGHT_NM, PIXEL_NM_RANGE
+from rippljax.model.scene import PARAMETER_RANGES
+
 REQUIRED = ("F_N_nN", "v_um_s", "wavelength_nm", "wavelength_err_nm", "amplitude_nm", "amplitude_err_nm")
 OPTIONAL = ("lateral_force_max_nN", "lateral_force_max_err_nN")
 COLUMNS = REQUIRED + OPTIONAL
@@ -41,6 +45,23 @@ ERRORS = {
     "wavelength_nm": "wavelength_err_nm",
     "amplitude_nm": "amplitude_err_nm",
     "lateral_force_max_nN": "lateral_force_max_err_nN",
+}
+
+
+#: The plausible magnitude of each column's nonzero values, in its unit (the AFM readers' bounds: lengths
+#: from 1 fm to 1 m; loads and forces from 1 fN to 1 N; the simulator's velocities): a value outside is a
+#: unit mistake or a typo, and in a fit it would overflow the χ² rather than be fitted.
+LENGTH_RANGE_NM = (PIXEL_NM_RANGE[0], MAX_ABS_HEIGHT_NM, "nm")
+FORCE_RANGE_NN = (1e-6, 1e9, "nN")
+VALUE_RANGES = {
+    "F_N_nN": FORCE_RANGE_NN,
+    "v_um_s": (*PARAMETER_RANGES["v_um_s"], "um/s"),
+    "wavelength_nm": LENGTH_RANGE_NM,
+    "wavelength_err_nm": LENGTH_RANGE_NM,
+    "amplitude_nm": LENGTH_RANGE_NM,
+    "amplitude_err_nm": LENGTH_RANGE_NM,
+    "lateral_force_max_nN": FORCE_RANGE_NN,
+    "lateral_force_max_err_nN": FORCE_RANGE_NN,
 }
 
 
@@ -91,6 +112,7 @@ class Series(NamedTuple):
         return int(np.sum(self.rippled) + np.sum(self.has_amplitude) + np.sum(self.has_force))
 
 
+@arg.accepts("fitting.measurements.read_series", path=arg.Path())
 def read_series(path) -> Series:
     """Read and check a measurement CSV (schema in the module docstring)."""
     path = pathlib.Path(path)
@@ -115,6 +137,7 @@ def _lines(text: str):
     return re.split(r"\r\n|\r|\n", text)
 
 
+@arg.accepts("fitting.measurements.parse_series", text=arg.Text(), name=arg.Text())
 def parse_series(text: str, name: str = "<string>") -> Series:
     """Parse the text of a measurement CSV; ``name`` is used in the messages.
 
@@ -175,6 +198,10 @@ def parse_series(text: str, name: str = "<string>") -> Series:
             value = float(cell)
             if not math.isfinite(value):
                 fail(number, i + 1, f"column {c!r}: must be a finite number, got {cell!r}")
+            lo, hi, unit = VALUE_RANGES[c]
+            if value != 0 and not lo <= abs(value) <= hi:
+                fail(number, i + 1, f"column {c!r}: {cell} is outside the plausible [{lo:g}, {hi:g}] {unit}; "
+                                    "check the unit")
             values[c] = value
         rippled = "wavelength_nm" in values
         for c, i in sorted(index.items(), key=lambda item: item[1]):
@@ -212,6 +239,12 @@ def parse_series(text: str, name: str = "<string>") -> Series:
     )
 
 
+@arg.accepts(
+    "fitting.measurements.series_from_arrays",
+    **{c: arg.Number(0.0, math.inf, lo_open=True, array=True) for c in ("F_N_nN", "v_um_s")},
+    **{c: arg.Number(0.0, math.inf, array=True, nan_ok=True, optional=c not in REQUIRED[:4])
+       for c in COLUMNS[2:]}, source=arg.Text(),
+)
 def series_from_arrays(*, F_N_nN, v_um_s, wavelength_nm, wavelength_err_nm, amplitude_nm=None, amplitude_err_nm=None,
                        lateral_force_max_nN=None, lateral_force_max_err_nN=None, source="<arrays>") -> Series:
     """A :class:`Series` from arrays (NaN wavelength = no ripples), checked like a file."""
@@ -232,6 +265,8 @@ def series_from_arrays(*, F_N_nN, v_um_s, wavelength_nm, wavelength_err_nm, ampl
     return parse_series("\n".join(lines) + "\n", source)
 
 
+@arg.accepts("fitting.measurements.write_series", path=arg.Path(), series=arg.Instance(("fitting.measurements:Series",)),
+             comments=arg.Instance(("builtins:tuple", "builtins:list")), force=arg.Flag())
 def write_series(path, series: Series, comments=(), *, force=False) -> None:
     """Write a series as a measurement CSV (``comments`` become ``#`` lines); refuses to overwrite without ``force``.
 

@@ -34,6 +34,14 @@ columns run along the fast-scan axis (pixel p). Definitions:
   Its peak is the highest power at fast-axis frequencies of at least two
   cycles per segment, refined to sub-bin by a parabola through the log power
   along each axis.
+- No ripples: the peak, and with it λ, the orientation and the widths, is NaN (null in JSON) when
+  the image has no spectral peak worth the name: the tapered RMS height is below a noise floor
+  (:data:`NOISE_FLOOR` float roundings of the image's largest height, steady part or not: a
+  constant image, or one whose steady relief is rounding), the peak's power is less than :data:`PROMINENCE` · ln M times the mean
+  power over the searched frequencies (M = n_rows · n/2 independent bins: the largest of M bins
+  of noise is about ln M times their mean), or the relief is confined to a few columns of a
+  mostly flat image (the participation ratio (Σe)²/(n·Σe²) of the columns' energies e below
+  :data:`MIN_COVERAGE`: 2/3 for ripples across the image, 1/n for one rippled column).
 - ``wavelength_nm``: 1/f_x of the peak, the ripple period along the fast axis
   (the lines' λ); ``row_wavelength_nm``: each row's own, the sub-bin peak of
   its tapered 16-fold zero-padded power spectrum (as ``rippljax measure``'s)
@@ -55,12 +63,15 @@ its bin (their sub-bin parabola moves continuously within it).
 
 from __future__ import annotations
 
+import math
 from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 
+from . import arguments as arg
+from .model.limits import PIXEL_NM_RANGE
 from .model.steady import STEADY_START, steady_columns
 
 STEADY_TRIM = STEADY_START
@@ -73,6 +84,15 @@ ROW_WINDOW = 0.2
 WIDTH_BOX = 0.5
 #: lowest fast-axis frequency searched for the peak: cycles per steady segment
 MIN_CYCLES = 2.0
+#: ripples are measured only above this many float roundings (eps) of the image's largest height
+NOISE_FLOOR = 1e3
+#: the spectral peak must exceed this multiple of ln M times the mean power over the searched
+#: frequencies, M the image's independent spectral bins (n_rows · n/2): the largest of M bins of
+#: noise is about ln M times their mean
+PROMINENCE = 3.0
+#: the relief must spread over the columns: the participation ratio (Σe)²/(n Σe²) of the columns'
+#: energies e (2/3 for a sinusoid across the image, 1/n for one rippled column) at least this
+MIN_COVERAGE = 0.02
 #: most bins of a padded spectrum (2-D, or all rows' 1-D ones together): the padding halves until it fits
 #: (a 4096 x 4096 measured image would otherwise ask for 2 GB)
 MAX_SPECTRUM = 1 << 23
@@ -117,6 +137,19 @@ def _positive(xp, total):
     return xp.where(total > 0, total, np.nan)
 
 
+def _has_peak(xp, heights, y, var, peak, search, band, dtype):
+    """Whether the image has ripples to measure: relief above the noise floor, a spectral peak standing out
+    of the spectrum as no peak of noise would, and relief spread over the columns, not confined to a few."""
+    eps = float(np.finfo(dtype).eps)
+    above_floor = xp.mean(var) > (NOISE_FLOOR * eps * xp.max(xp.abs(heights))) ** 2
+    mean_power = xp.sum(xp.where(band[None, :], search, 0.0)) / (search.shape[0] * xp.sum(band))
+    independent = max(y.shape[0] * y.shape[1] / 2.0, 2.0)
+    prominent = peak > PROMINENCE * math.log(independent) * mean_power
+    column = xp.sum(y * y, axis=0)
+    spread = xp.sum(column) ** 2 / xp.maximum(column.size * xp.sum(column * column), np.finfo(dtype).tiny)
+    return above_floor & prominent & (spread >= MIN_COVERAGE) & (peak > 0)
+
+
 def _pow2(n: int) -> int:
     return 1 << int(np.ceil(np.log2(max(n, 1))))
 
@@ -133,6 +166,11 @@ def taper(xp, n: int, dtype):
     return xp.sin(np.pi * xp.linspace(0.0, 1.0, n, dtype=dtype)) ** 2
 
 
+@arg.accepts(
+    "rippljax.observe_image", height=arg.Image(),
+    pixel_nm=arg.Number(*PIXEL_NM_RANGE, unit="nm"), line_spacing_nm=arg.Number(*PIXEL_NM_RANGE, unit="nm", optional=True),
+    trim=arg.Number(0.0, 0.5, hi_open=True),
+)
 def observe_image(height, pixel_nm, line_spacing_nm=None, *, trim: float = STEADY_TRIM) -> ImageObservables:
     """The image observables of ``height`` (n_rows, n_cols) in nm (see the module notes).
 
@@ -192,7 +230,7 @@ def observe_image(height, pixel_nm, line_spacing_nm=None, *, trim: float = STEAD
     log = xp.log(xp.maximum(power, 1e-300 if dtype == np.float64 else 1e-37))
     dfx = 1.0 / (nx * pixel_nm)
     fx0 = fx[ix] + _vertex(xp, log[iy, ix - 1], log[iy, ix], log[iy, ix + 1]) * dfx
-    fx0 = xp.where(power[iy, ix] > 0, fx0, np.nan)  # a flat image has no peak
+    fx0 = xp.where(_has_peak(xp, h, y, var, power[iy, ix], search, fx >= fmin, dtype), fx0, np.nan)
     if ny > 1 and line_spacing_nm is not None:
         dfy = 1.0 / (ny * line_spacing_nm)
         ky = xp.where(iy < ny // 2 + ny % 2, iy, iy - ny)  # signed bin index

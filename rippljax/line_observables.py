@@ -21,6 +21,7 @@ from typing import NamedTuple
 import jax
 import jax.numpy as jnp
 
+from . import arguments as arg
 from .simulation import Simulation
 from .model.steady import in_steady_part, steady_taper
 
@@ -48,6 +49,7 @@ class Observables(NamedTuple):
     lateral_force_max_nN: jax.Array | None = None
 
 
+@arg.accepts("rippljax.observables", sim=arg.Instance(("rippljax.simulation:Simulation",)))
 def observables(sim: Simulation) -> Observables:
     """λ, A, max height, slip count, ``rippled`` and Γ of one line, and their smooth surrogates (jit/vmap/grad)."""
     scene = sim.scene

@@ -29,8 +29,9 @@ from typing import NamedTuple
 import jax
 import numpy as np
 
+from . import arguments as arg
 from .model.kernel import kernel
-from .model.scene import Scene
+from .model.scene import SCENE, Scene
 from .batch import run_lines, simulate_dimensionless
 
 #: Parameters with a critical value, and their units.
@@ -50,6 +51,7 @@ def kernel_centre_curvature(alpha) -> float:
     return float(jax.grad(jax.grad(kernel))(0.0, alpha))
 
 
+@arg.accepts("rippljax.criterion_gamma", alpha=arg.Number(0.0, 1.0, hi_open=True))
 def criterion_gamma(alpha) -> float:
     """The analytic ripple criterion Γ > 1/S''(0) of appendix A.1.2."""
     return 1.0 / kernel_centre_curvature(alpha)
@@ -72,6 +74,12 @@ def _run(scene, Gamma, L, solver, progress, tau_of_gamma=None):
                      progress=progress, label="sweep")
 
 
+@arg.accepts(
+    "rippljax.critical_gamma", scene=SCENE, length_over_sigma=arg.Number(0.0, math.inf, lo_open=True, optional=True),
+    solver=arg.SOLVER, rtol=arg.Number(MIN_RTOL, 0.5, hi_open=True), batch=arg.Whole(1, 1024),
+    bracket=arg.Instance(("builtins:tuple", "builtins:list"), then=lambda name, value: _check_bracket(value)),
+    progress=arg.Callback(), tau_of_gamma=arg.Callback(flag=False),
+)
 def critical_gamma(
     scene: Scene,
     *,
@@ -89,25 +97,12 @@ def critical_gamma(
     without a solver, the default :class:`~rippljax.SmoothTracker` runs the lines (the same
     lines every other entry point runs, so a sweep's transition and Γ_c agree).
     With a viscoplastic τ the lines keep the scene's vτ/σ unless ``tau_of_gamma`` maps
-    each Γ to its own (a critical velocity moves both: Γ ∝ 1/v, vτ/σ ∝ v).
+    each Γ to its own (a critical velocity moves both: Γ ∝ 1/v, vτ/σ ∝ v). The onset is
+    bracketed from below: when the top of ``bracket`` does not ripple on this line, a grid over
+    it, and then a grown bracket, find the first Γ that does (:func:`_bracket_from_below`).
     """
-    if not MIN_RTOL <= rtol < 0.5:
-        raise ValueError(f"rtol: must lie in [{MIN_RTOL:g}, 0.5) (finer brackets are below float32's resolution of Γ), "
-                         f"got {rtol}")
-    if int(batch) < 1:
-        raise ValueError(f"batch: must be at least 1, got {batch}")
     L = float(scene.length_over_sigma) if length_over_sigma is None else float(length_over_sigma)
-    lo, hi = bracket
-    ends = _run(scene, np.array([lo, hi]), L, solver, progress, tau_of_gamma)["rippled"]
-    if ends[0]:
-        raise ValueError(f"Gamma: the line already has ripples at Γ = {lo}; no lower critical value above it")
-    if not ends[1]:
-        if scene.indentation_tau_s is not None:
-            raise ValueError(f"indentation_tau_s: no ripples up to Γ = {hi} on a line of {L:.0f}σ at this τ "
-                             "(a short τ can suppress them: docs/sections/viscoplastic.md); or use a longer line")
-        raise ValueError(
-            f"length_um: no ripples up to Γ = {hi} on a line of {L:.0f}σ; use a longer line"
-        )
+    lo, hi = _bracket_from_below(scene, L, bracket, solver, progress, tau_of_gamma, batch)
     while hi / lo - 1.0 > rtol:
         Gamma = np.linspace(lo, hi, batch + 2)[1:-1]
         rippled = _run(scene, Gamma, L, solver, progress, tau_of_gamma)["rippled"]
@@ -115,6 +110,67 @@ def critical_gamma(
         hi = Gamma[first] if first < batch else hi
         lo = Gamma[first - 1] if first > 0 else lo
     return float(lo), float(hi)
+
+
+#: How far the bracket of a critical Γ grows, each way, before the line is declared to show no onset
+#: (Γ from 0.2/4³ to 1.6·2² by default: the onset is near 0.7, permanent stick near 1.6-2).
+GROW_DOWN, GROW_UP = 3, 2
+
+
+def _check_bracket(bracket) -> None:
+    if len(bracket) != 2:
+        raise ValueError(f"bracket: expected two values of Γ (lo, hi), got {bracket!r}")
+    try:
+        lo, hi = (float(b) for b in bracket)
+    except (TypeError, ValueError):
+        raise ValueError(f"bracket: expected two numbers, got {bracket!r}") from None
+    if not (math.isfinite(lo) and math.isfinite(hi) and 0 < lo < hi):
+        raise ValueError(f"bracket: expected finite 0 < lo < hi, got {bracket!r}")
+
+
+def _bracket_from_below(scene, L, bracket, solver, progress, tau_of_gamma, batch):
+    """(lo, hi): no ripples at lo, ripples at hi, hi the smallest Γ of a grid over the bracket that ripples.
+
+    The ends first; when the top does not ripple (on a short line λ grows past the line near the
+    permanent-stick edge, so the top may slip only once), the grid from below, then the bracket grown
+    upwards; when the bottom ripples, the bracket grown downwards. A ValueError names what would
+    show an onset: a longer line (``length_um``), or with a viscoplastic τ, ``indentation_tau_s``.
+    """
+    lo, hi = (float(b) for b in bracket)
+    ends = _run(scene, np.array([lo, hi]), L, solver, progress, tau_of_gamma)["rippled"]
+    for _ in range(GROW_DOWN):
+        if not ends[0]:
+            break
+        lo, hi = lo / 4.0, lo
+        ends = np.array([_run(scene, np.array([lo]), L, solver, progress, tau_of_gamma)["rippled"][0], True])
+    if ends[0]:
+        raise ValueError(f"Gamma: the line already has ripples at Γ = {lo:.3g}; no lower critical value above it")
+    if ends[1]:
+        return lo, hi
+    found, top = _grow_upwards(scene, L, lo, hi, solver, progress, tau_of_gamma, batch)
+    if found is not None:
+        return found
+    if scene.indentation_tau_s is not None and _grow_upwards(scene.replace(indentation_tau_s=None, initial_exposure=None), L, lo, hi, solver,
+                                                             progress, None, batch)[0] is not None:
+        raise ValueError(f"indentation_tau_s: no Γ from {bracket[0]:g} to {top:g} ripples on a line of {L:.0f}σ at "
+                         "this τ, while the line without τ does (a short τ suppresses them: "
+                         "docs/sections/viscoplastic.md); use a longer τ")
+    raise ValueError(f"length_um: no Γ from {bracket[0]:g} to {top:g} ripples on a line of {L:.0f}σ "
+                     "(it slips too rarely to show an onset); use a longer line")
+
+
+def _grow_upwards(scene, L, lo, hi, solver, progress, tau_of_gamma, batch):
+    """((lo, hi) around the first Γ above ``lo`` that ripples, or None; the highest Γ tried), from a grid over
+    (lo, hi] that doubles its top until :data:`GROW_UP` doublings found nothing."""
+    top = hi
+    for _ in range(GROW_UP + 1):
+        Gamma = np.linspace(lo, top, batch + 2)[1:]
+        rippled = _run(scene, Gamma, L, solver, progress, tau_of_gamma)["rippled"]
+        if rippled.any():
+            first = int(np.argmax(rippled))
+            return ((float(Gamma[first - 1]) if first > 0 else lo), float(Gamma[first])), top
+        lo, top = top, 2.0 * top
+    return None, lo
 
 
 def param_at_gamma(scene: Scene, param: str, Gamma_target: float) -> float:
@@ -137,6 +193,8 @@ class CriticalValue(NamedTuple):
     rtol: float
 
 
+@arg.accepts("rippljax.critical_value", scene=SCENE, param=arg.Choice(tuple(CRITICAL_UNITS)), solver=arg.SOLVER,
+             rtol=arg.Number(MIN_RTOL, 0.5, hi_open=True), batch=arg.Whole(1, 1024))
 def critical_value(scene: Scene, param: str, *, solver=None, rtol: float = 1e-3, batch: int = 8) -> CriticalValue:
     """Numeric critical N, v or k of ``scene`` (the others fixed; N0/N kept for N) and the criterion's.
 
@@ -220,6 +278,8 @@ def _upper_edge(scene, Gamma_c, solver, progress):
     return 0.5 * (edge_wide + edge_near), 0.5 * abs(edge_wide - edge_near), samples
 
 
+@arg.accepts("rippljax.regime_bounds", scene=SCENE, solver=arg.SOLVER,
+             rtol=arg.Number(MIN_RTOL, 0.5, hi_open=True), progress=arg.Callback())
 def regime_bounds(scene: Scene, *, solver=None, rtol: float = 2e-4, progress=False) -> RegimeBounds:
     """Γ_c, Γ_b and Γ_u of the scene's pile-up law (the rest of the scene does not matter).
 
@@ -256,6 +316,8 @@ def regime_bounds(scene: Scene, *, solver=None, rtol: float = 2e-4, progress=Fal
     )
 
 
+@arg.accepts("rippljax.classify", Gamma=arg.Number(0.0, math.inf),
+             bounds=arg.Instance(("rippljax.regimes:RegimeBounds",)))
 def classify(Gamma: float, bounds: RegimeBounds) -> str:
     """The regime of a Γ: continuous sliding, ripples, bumps or permanent stick."""
     if not math.isfinite(Gamma) or Gamma < 0:

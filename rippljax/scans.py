@@ -89,10 +89,11 @@ import jax.numpy as jnp
 import numpy as np
 from jax import lax
 
+from . import arguments as arg
 from . import image_observables as imobs
 from .line_observables import Observables, observables
 from .model.limits import MAX_BATCH_NODES, MAX_BATCH_WORK, line_work
-from .model.scene import Scene, validate_scene
+from .model.scene import SCENE, Scene, validate_scene
 from .simulation import (Simulation, concrete_length_over_sigma, ended_short_message, initial_exposure_fields,
                          initial_surface_on_grid, layout_for)
 from .solvers.base import AbstractTipSolver, Line
@@ -329,6 +330,10 @@ def plan_scan(scene: Scene, layout: Layout, n_lines, spacing_nm, *, pattern="ras
                          "differentiate an image with respect to N, N0, k, v, the spacing or h₀, not σ or the length")
     dx = float(grid_spacing(L, layout.n_nodes))
     nodes, used = _node_offsets(offsets_nm, n_lines, dx * sigma)
+    if max(nodes) * dx > L:
+        raise ValueError(f"offsets_nm: the lines' starts spread over {max(nodes) * dx * sigma:.6g} nm, more than the "
+                         f"line itself ({L * sigma:.6g} nm): an image mostly of untouched surface; jitter the starts by "
+                         "less than the line's length")
     n_pixels = int(math.floor((L + max(nodes) * dx) / dx + 1e-6)) + 1
     g_img = layout.n_nodes + max(nodes)
     if n_lines * strokes_per_line * frames * g_img * 6 > 40 * MAX_BATCH_NODES:
@@ -611,6 +616,12 @@ def _image(scene: Scene, solver: AbstractTipSolver, spacing_nm, layout: Layout, 
                 complete=flat_ys["complete"], force=force, support=support_lab, exposure=exposure_s)
 
 
+@arg.accepts(
+    "rippljax.raster", scene=SCENE, n_lines=arg.Whole(1), spacing_nm=arg.Number(0.0, math.inf, lo_open=True, unit="nm"),
+    pattern=arg.Choice(PATTERNS), retrace=arg.Flag(), passes=arg.Whole(1), frames=arg.Whole(1),
+    offsets_nm=arg.Number(unit="nm", optional=True, array=True), solver=arg.SOLVER, layout=arg.LAYOUT,
+    neighbours=arg.Whole(0, optional=True), exposure=arg.Choice(EXPOSURES), progress=arg.Flag(), throw=arg.Flag(),
+)
 def raster(scene: Scene, n_lines: int, spacing_nm, *, pattern: str = "raster", retrace: bool = False,
            passes: int = 1, frames: int = 1, offsets_nm=None, solver: AbstractTipSolver | None = None,
            layout: Layout | None = None, neighbours: int | None = None, exposure: str = "reset",
@@ -678,6 +689,8 @@ def raster(scene: Scene, n_lines: int, spacing_nm, *, pattern: str = "raster", r
     )
 
 
+@arg.accepts("rippljax.passes", scene=SCENE, n_passes=arg.Whole(1), retrace=arg.Flag(), solver=arg.SOLVER,
+             layout=arg.LAYOUT, exposure=arg.Choice(EXPOSURES), throw=arg.Flag())
 def passes(scene: Scene, n_passes: int, *, retrace: bool = False, solver: AbstractTipSolver | None = None,
            layout: Layout | None = None, exposure: str = "reset", throw: bool = True) -> Passes:
     """``n_passes`` passes over one line, each from the surface the last left (the solver's fields, exactly).

@@ -26,10 +26,11 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from . import arguments as arg
 from .batch import run_lines
 from .line_observables import observables
 from .model import groups
-from .model.scene import Scene
+from .model.scene import SCENE, Scene
 from .simulation import simulate
 from .sweeps import SWEEPABLE, TAU, dimensionless_keys, point_parameters
 
@@ -74,6 +75,8 @@ def log_observables_jacobian(scene: Scene, solver, layout):
     return {"jacobian": jacobian, "values": values}, complete
 
 
+@arg.accepts("rippljax.elasticities", scene=SCENE, axes=arg.Instance(("collections.abc:Mapping",)),
+             solver=arg.SOLVER, scale_N0_with_N=arg.Flag(), chunk_size=arg.Whole(1), progress=arg.Callback())
 def elasticities(scene: Scene, axes, *, solver=None, scale_N0_with_N: bool = False, chunk_size: int = 16,
                  progress=None) -> Elasticities:
     """Elasticities of the smooth λ and A with respect to N, N0, k, v, σ over a sweep grid.

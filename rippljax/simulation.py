@@ -15,9 +15,10 @@ import equinox as eqx
 import jax
 import jax.numpy as jnp
 
+from . import arguments as arg
 from .model import groups
 from .model.limits import check_layout, check_line
-from .model.scene import Scene, validate_scene
+from .model.scene import SCENE, Scene, validate_scene
 from .solvers.base import AbstractTipSolver, Line
 from .solvers.field import Fields, grid_origin, grid_spacing, potential
 from .solvers.integrate import integrate
@@ -79,6 +80,9 @@ def concrete_length_over_sigma(scene: Scene) -> float:
     return value
 
 
+@arg.accepts("rippljax.layout_for", length_over_sigma=arg.Number(0.0, math.inf, lo_open=True),
+             solver=arg.SOLVER, where=arg.Text(), nodes_where=arg.Text(optional=True),
+             steps_where=arg.Text(optional=True), names=arg.Instance(("builtins:dict",), optional=True))
 def layout_for(length_over_sigma: float, solver: AbstractTipSolver | None = None, *, where: str = "length_um",
                nodes_where: str | None = None, steps_where: str | None = None, names: dict | None = None) -> Layout:
     """The static array sizes of a line of ``length_over_sigma`` with ``solver`` (default :class:`SmoothTracker`).
@@ -107,6 +111,7 @@ def ended_short_message(what: str) -> str:
     )
 
 
+@arg.accepts("rippljax.simulate", scene=SCENE, solver=arg.SOLVER, layout=arg.LAYOUT, throw=arg.Flag())
 def simulate(scene: Scene, solver: AbstractTipSolver | None = None, *, layout: Layout | None = None,
              throw: bool = True) -> Simulation:
     """Simulate one line of ``scene``.

@@ -14,10 +14,11 @@ from typing import Callable, Mapping, NamedTuple, Sequence
 
 import numpy as np
 
+from . import arguments as arg
 from .batch import run_lines
 from .line_observables import Observables
 from .model import groups
-from .model.scene import Scene, validate_scene
+from .model.scene import SCENE, Scene, validate_scene
 
 #: The model's parameters (Scene field names, units in the names): a sweep may vary them.
 SWEEPABLE = ("N_nm_s", "N0_J_s", "k_N_m", "v_um_s", "sigma_nm")
@@ -90,6 +91,12 @@ def dimensionless_keys(params: dict):
     return Gamma, groups.length_over_sigma(params["length_um"], params["sigma_nm"]), tau
 
 
+@arg.accepts(
+    "rippljax.sweep", scene=SCENE, axes=arg.Instance(("collections.abc:Mapping",)), solver=arg.SOLVER,
+    scale_N0_with_N=arg.Flag(), chunk_size=arg.Whole(1), devices=arg.Instance(("builtins:list", "builtins:tuple"),
+                                                                               optional=True),
+    progress=arg.Callback(),
+)
 def sweep(
     scene: Scene,
     axes: Mapping[str, Sequence[float]],

@@ -6,7 +6,7 @@ definitions of :func:`rippljax.observables` (DESIGN.md section 5). Command
 line: ``rippljax measure``.
 """
 
-from ._errors import AfmFileError
+from ._errors import AfmFileError, MissingPixelSize
 from ._fit_profile import ProfileFit, fit_profile
 from ._gwy import list_channels, read_gwy, write_gwy
 from ._level import STEADY_TRIM, level, line_level, plane_level, steady_columns
@@ -21,6 +21,7 @@ from ._wavelength import autocorrelation, line_wavelength, tapered_spectrum
 
 __all__ = [
     "AfmFileError",
+    "MissingPixelSize",
     "ImageMeasurement",
     "ProfileFit",
     "LineMeasurement",

@@ -12,3 +12,7 @@ class AfmFileError(ValueError):
         self.path = str(path)
         self.problem = problem
         super().__init__(f"{self.path}: {problem}")
+
+
+class MissingPixelSize(AfmFileError):
+    """A file of heights alone (an array, a headerless text): its pixel size must be given by the caller."""

@@ -25,6 +25,7 @@ import struct
 
 import numpy as np
 
+from .. import arguments as arg
 from ..model.limits import MAX_FILE_BYTES, MAX_IMAGE_PIXELS
 from ._errors import AfmFileError
 from ._topography import Topography, make_topography
@@ -221,6 +222,7 @@ def _field_number(path, field, key, kind, label):
     return value
 
 
+@arg.accepts("rippljax.afm.read_gwy", path=arg.Path(), channel=arg.Instance(("builtins:str", "builtins:int"), optional=True))
 def read_gwy(path, channel: str | int | None = None) -> Topography:
     """Read one channel of a .gwy file as a :class:`Topography` in nm.
 

@@ -40,6 +40,7 @@ import dataclasses
 
 import numpy as np
 
+from .. import arguments as arg
 from ..image_observables import ImageObservables, observe_image
 from ._amplitude import LOCATE_SMOOTH_PX, Extrema, fitted_extrema, gaussian_smooth
 from ._errors import AfmFileError
@@ -164,6 +165,9 @@ def _mean(values):
     return float(np.mean(values)) if len(values) else None
 
 
+@arg.accepts("rippljax.afm.measure_image", topo=arg.Instance(("rippljax.afm._topography:Topography",)),
+             axis=arg.Choice(("x", "y")), degree=arg.Whole(0, 9, optional=True), plane=arg.Flag(),
+             trim=arg.Number(0.0, 0.5, hi_open=True))
 def measure_image(topo: Topography, *, axis: str = "x", degree: int | None = 1, plane: bool = False,
                   trim: float = STEADY_TRIM) -> ImageMeasurement:
     """Level ``topo`` (lines along ``axis``) and measure every line; see the module notes."""

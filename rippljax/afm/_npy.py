@@ -23,8 +23,10 @@ import zlib
 
 import numpy as np
 
+from .. import arguments as arg
+from ..model.limits import PIXEL_NM_RANGE
 from ..model.limits import MAX_FILE_BYTES
-from ._errors import AfmFileError
+from ._errors import AfmFileError, MissingPixelSize
 from ._topography import Topography, check_pixel, check_size, make_topography
 from ._units import nm_per
 
@@ -125,6 +127,8 @@ def _pixel_entry(path, archive):
     return check_pixel(path, value.reshape(()).item(), "entry 'pixel_nm'")
 
 
+@arg.accepts("rippljax.afm.read_npy", path=arg.Path(), channel=arg.Text(optional=True), pixel_nm=arg.Number(*PIXEL_NM_RANGE, unit="nm", optional=True),
+             height_unit=arg.Text())
 def read_npy(path, channel: str | None = None, pixel_nm: float | None = None,
              height_unit: str = "nm") -> Topography:
     """Read a .npy/.npz height array as a :class:`Topography` in nm (see the module notes)."""
@@ -164,7 +168,7 @@ def read_npy(path, channel: str | None = None, pixel_nm: float | None = None,
             raise AfmFileError(path, "--channel applies to .npz archives and multi-channel files, not to .npy")
         array = _load_npy(path)
     if pixel_nm is None:
-        raise AfmFileError(path, "arrays carry no pixel size; give it with --pixel-nm")
+        raise MissingPixelSize(path, "arrays carry no pixel size; give it with --pixel-nm")
     note = f"no units in the file: pixel {pixel_nm:g} nm, heights taken in {height_unit}"
     with np.errstate(over="ignore", invalid="ignore"):
         height = np.asarray(array, dtype=float) * z_nm

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import pathlib
 
+from .. import arguments as arg
+from ..model.limits import PIXEL_NM_RANGE
 from ._afmreader import VENDOR_FORMATS, read_vendor
 from ._errors import AfmFileError
 from ._gwy import read_gwy
@@ -16,6 +18,8 @@ TEXT_SUFFIXES = (".csv", ".txt", ".dat", ".asc", ".tsv")
 SUFFIXES = (".gwy", ".npy", ".npz", *TEXT_SUFFIXES, *VENDOR_FORMATS)
 
 
+@arg.accepts("rippljax.afm.read_topography", path=arg.Path(), channel=arg.Instance(("builtins:str", "builtins:int"), optional=True),
+             pixel_nm=arg.Number(*PIXEL_NM_RANGE, unit="nm", optional=True), height_unit=arg.Text(optional=True))
 def read_topography(path, *, channel=None, pixel_nm: float | None = None, height_unit: str | None = None) -> Topography:
     """Read a topography file as heights in nm.
 
@@ -27,11 +31,11 @@ def read_topography(path, *, channel=None, pixel_nm: float | None = None, height
     if not str(path).strip():
         raise AfmFileError("''", "the file name is empty")
     p = pathlib.Path(path)
+    if p.is_dir():
+        raise AfmFileError(path, "is a directory")
     suffix = p.suffix.lower()
     if suffix not in SUFFIXES:
         raise AfmFileError(path, f"unknown file type {suffix or '(no suffix)'!r}; known: {' '.join(SUFFIXES)}")
-    if p.is_dir():
-        raise AfmFileError(path, "is a directory")
     if not p.exists():
         raise AfmFileError(path, "does not exist")
     if not p.is_file():  # a FIFO or a device would block the reader or never end

@@ -25,8 +25,10 @@ import re
 
 import numpy as np
 
+from .. import arguments as arg
+from ..model.limits import PIXEL_NM_RANGE
 from ..model.limits import MAX_FILE_BYTES, MAX_IMAGE_PIXELS, MAX_PROFILE_GAP
-from ._errors import AfmFileError
+from ._errors import AfmFileError, MissingPixelSize
 from ._topography import Topography, check_size, make_topography
 from ._units import nm_per
 
@@ -92,6 +94,7 @@ def _is_number(text):
     return True
 
 
+@arg.accepts("rippljax.afm.read_text", path=arg.Path(), pixel_nm=arg.Number(*PIXEL_NM_RANGE, unit="nm", optional=True), height_unit=arg.Text())
 def read_text(path, pixel_nm: float | None = None, height_unit: str = "nm") -> Topography:
     """Read a text profile or matrix as a :class:`Topography` in nm (see the module notes)."""
     rows = _rows(path)
@@ -102,7 +105,7 @@ def read_text(path, pixel_nm: float | None = None, height_unit: str = "nm") -> T
     if z_nm is None:
         raise AfmFileError(path, f"--height-unit {height_unit!r} is not a length unit")
     if pixel_nm is None:
-        raise AfmFileError(path, "has no x_<unit>,height_<unit> header; give the pixel size with --pixel-nm")
+        raise MissingPixelSize(path, "has no x_<unit>,height_<unit> header; give the pixel size with --pixel-nm")
     data = _numbers(path, rows)
     height = data[:, 0] if data.shape[1] == 1 else data
     note = f"no units in the file: pixel {pixel_nm:g} nm from --pixel-nm, heights taken in {height_unit}"
@@ -158,4 +161,4 @@ def _with_header(path, header, rows, pixel_nm):
         grid = x[0] + pixel * np.arange(count)
         h = np.interp(grid, x, h)
         note += f"; uneven x resampled linearly to {pixel:g} nm"
-    return make_topography(path, h, pixel, units_note=note)
+    return make_topography(path, h, pixel, units_note=note, x_start_nm=float(x[0]))

@@ -21,6 +21,8 @@ class Topography:
     lines (nm; ``None`` for a profile or when unknown).
     source: the file it came from; channel: the channel's name in that file;
     units_note: where the units came from (the file, or an assumption/flag).
+    x_start_nm: the first pixel's position along the line as the file gives it (nm; 0 when the file has
+    no x, or keeps it as offsets only, as images do); :attr:`x_nm` counts from the first pixel.
     """
 
     height_nm: np.ndarray
@@ -29,6 +31,7 @@ class Topography:
     source: str = ""
     channel: str = ""
     units_note: str = ""
+    x_start_nm: float = 0.0
 
     @property
     def n_lines(self) -> int:
@@ -85,7 +88,8 @@ def _short(value, limit: int = 40) -> str:
     return text if len(text) <= limit else text[:limit] + "...'"
 
 
-def make_topography(path, height, pixel_nm, *, line_spacing_nm=None, channel="", units_note="") -> Topography:
+def make_topography(path, height, pixel_nm, *, line_spacing_nm=None, channel="", units_note="",
+                    x_start_nm: float = 0.0) -> Topography:
     """Check and wrap a height array already in nm: finite, a profile (1-D) or an image (2-D)."""
     height = np.asarray(height)
     if height.dtype.kind not in "iuf":
@@ -109,4 +113,4 @@ def make_topography(path, height, pixel_nm, *, line_spacing_nm=None, channel="",
     if line_spacing_nm is not None:
         line_spacing_nm = check_pixel(path, line_spacing_nm, "line spacing")
     return Topography(height_nm=height, pixel_nm=pixel_nm, line_spacing_nm=line_spacing_nm,
-                      source=str(path), channel=channel, units_note=units_note)
+                      source=str(path), channel=channel, units_note=units_note, x_start_nm=float(x_start_nm))

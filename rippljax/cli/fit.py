@@ -11,7 +11,6 @@ collected into the result (``warnings`` in ``--json``), never printed as noise.
 from __future__ import annotations
 
 import contextlib
-import json
 import logging
 import os
 import sys
@@ -21,7 +20,7 @@ import warnings
 from fitting import MeasurementError, fit, read_series, simulator_check
 from fitting.plot import plot_fit
 
-from .common import InputError, check_output_path, fix_argument
+from .common import InputError, check_output_path, fix_argument, json_text
 
 
 #: Starting points of a fit, at most: each is optimised at once (vmap); 1000 already take minutes.
@@ -176,7 +175,7 @@ def run(args) -> int:
     if not result.converged:
         sys.stderr.write("rippljax: warning: the optimiser did not converge; result kept (--allow-unconverged)\n")
     if args.json:
-        print(json.dumps(out))
+        print(json_text(out))
         return 0
     print(f"{os.path.basename(args.file)}: {result.model.replace('_', ' ')}, {series.n_rows} rows, pile-up {args.pileup}"
           + (f", {out['onset']['no_ripple_rows']} without ripples" if out["onset"]["no_ripple_rows"] else ""))

@@ -78,6 +78,8 @@ def _check_scan_flags(args):
             raise InputError(f"{flag}: must be 1 or more, got {value}")
     if not (math.isfinite(args.jitter_nm) and args.jitter_nm >= 0):
         raise InputError(f"--jitter-nm: must be a number of nm >= 0, got {args.jitter_nm}")
+    if args.seed < 0:
+        raise InputError(f"--seed: expected a whole number >= 0, got {args.seed}")
     if args.solver == "dynamic":
         raise InputError("--solver: raster runs the quasi-static trackers (smooth, quasistatic)")
     if args.gwy is not None and os.path.splitext(args.gwy)[1].lower() != ".gwy":
@@ -85,11 +87,16 @@ def _check_scan_flags(args):
 
 
 def _initial_profile(path):
-    """(x_nm, height_nm) of a one-line profile file; InputError naming --initial-profile otherwise."""
-    from ..afm import AfmFileError, read_topography
+    """(x_nm, height_nm) of a one-line profile file, x as the file gives it; InputError naming --initial-profile."""
+    from ..afm import AfmFileError, MissingPixelSize, read_topography
 
+    if os.path.isdir(path):
+        raise InputError(f"--initial-profile: {path!r} is a directory; give one profile file (x_nm,height_nm)")
     try:
         topo = read_topography(path)
+    except MissingPixelSize:
+        raise InputError(f"--initial-profile: {path!r} holds heights without their positions along the line; "
+                         "give the profile as x_nm,height_nm text (or a .gwy with its pixel size)") from None
     except AfmFileError as error:
         raise InputError(f"--initial-profile: {error}") from None
     if topo.n_lines != 1:
@@ -98,7 +105,7 @@ def _initial_profile(path):
     if not np.all(np.isfinite(height)):
         raise InputError(f"--initial-profile: {path!r}: a height is not finite (NaN or inf at pixel "
                          f"{int(np.argmax(~np.isfinite(height)))})")
-    return topo.x_nm, height
+    return topo.x_start_nm + topo.x_nm, height
 
 
 def _force_map(image, n_pixels):

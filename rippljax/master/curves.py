@@ -34,6 +34,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from .. import arguments as arg
 from ..model import groups
 from ..model.kernel import alpha_1d, alpha_3d
 
@@ -244,6 +245,7 @@ def _load(pileup: str, dtype: str) -> MasterCurves:
     return from_table(columns, meta, source=str(path))
 
 
+@arg.accepts("rippljax.master_curves", pileup=arg.Choice(("1d", "3d")))
 def master_curves(pileup: str = "1d") -> MasterCurves:
     """The splined master curves of the simulator for ``pileup`` "1d" (α = 1/2) or "3d" (eq. 4)."""
     if pileup not in ("1d", "3d"):

@@ -14,17 +14,21 @@ import math
 import jax
 import jax.numpy as jnp
 
+from .. import arguments as arg
+
 #: Distance (in σ) from the tip at which deposits are cut: the pile-up lobes (2σ off centre) are
 #: down to 6e-13 of their peak 7.5σ from their centre, so the cut conserves the volume of h to
 #: float64 rounding (at 7σ, a 1.35e-7 cut of the rear lobe drifted ∫h by 3e-5 of ∫|h| on 3 µm).
 KERNEL_REACH = 9.5
 
 
+@arg.accepts("rippljax.alpha_1d")
 def alpha_1d() -> float:
     """Pile-up factor of the 1D model: ∫S du = 0 (volume conserved) gives α = 1/2."""
     return 0.5
 
 
+@arg.accepts("rippljax.alpha_3d")
 def alpha_3d() -> float:
     """Pile-up factor of the axisymmetric problem, eq. (4) solved in closed form.
 
@@ -38,6 +42,7 @@ def alpha_3d() -> float:
     return (e2 / 2.0) / (1.0 + e2 * math.sqrt(2.0 * math.pi) * math.erf(math.sqrt(2.0)))
 
 
+@arg.accepts("rippljax.kernel", u=arg.Number(array=True), alpha=arg.PILEUP_FACTOR)
 def kernel(u, alpha):
     """S(u): the surface growth rate of eq. (1) per unit N, u = (x - x0)/σ."""
     g0 = jnp.exp(-0.5 * u * u)
@@ -142,6 +147,7 @@ def _spread_kernel_d1_d2_jvp(primals, tangents):
     return (d1, d2), (d2 * du + 0.5 * d3 * dspread + a1 * dalpha, d3 * du + 0.5 * d4 * dspread + a2 * dalpha)
 
 
+@arg.accepts("rippljax.kernel_curvature_at_centre", alpha=arg.PILEUP_FACTOR)
 def kernel_curvature_at_centre(alpha) -> float:
     """S''(0) = 1 + 6α·e⁻²: the stiffness a pit adds per unit of growth at its centre.
 

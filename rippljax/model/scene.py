@@ -18,6 +18,7 @@ import numpy as np
 
 from . import groups
 from .kernel import alpha_1d, alpha_3d
+from .. import arguments as arg
 
 PILEUP_LAWS = ("1d", "3d", "custom")
 
@@ -150,6 +151,22 @@ def _alpha_for(pileup: str, alpha):
     raise ValueError(f"pileup: expected one of {PILEUP_LAWS}, got {pileup!r}")
 
 
+@arg.accepts(
+    "rippljax.make_scene",
+    sigma_nm=arg.Number(0.0, math.inf, lo_open=True, unit="nm", array=True),
+    N_nm_s=arg.Number(0.0, math.inf, unit="nm/s", array=True),
+    N0_J_s=arg.Number(0.0, math.inf, unit="J/s", array=True),
+    k_N_m=arg.Number(0.0, math.inf, lo_open=True, unit="N/m", array=True),
+    v_um_s=arg.Number(0.0, math.inf, lo_open=True, unit="um/s", array=True),
+    length_um=arg.Number(0.0, math.inf, lo_open=True, unit="um", array=True),
+    pileup=arg.Choice(PILEUP_LAWS),
+    alpha=dataclasses.replace(arg.PILEUP_FACTOR, optional=True),
+    trajectory=arg.Flag(),
+    lateral_force=arg.Flag(),
+    indentation_tau_s=arg.Number(0.0, math.inf, lo_open=True, unit="s", optional=True, array=True),
+    initial_surface=arg.Pair(("rippljax.model.scene:Surface",)),
+    initial_exposure=arg.Pair(("rippljax.model.scene:Exposure",)),
+)
 def make_scene(
     *,
     sigma_nm=50.0,
@@ -174,6 +191,7 @@ def make_scene(
     ``initial_surface``: a :class:`Surface`, or a pair (x_nm, height_nm), the
     line starts from; None for a flat surface. ``initial_exposure``: with τ, an
     :class:`Exposure`, or a pair (x_nm, time_s), the line starts from; None for fresh material.
+    The scene is checked (:func:`validate_scene`) before it is returned.
     """
     if alpha is not None and pileup == "1d":
         pileup = "custom"
@@ -183,7 +201,7 @@ def make_scene(
     if initial_exposure is not None and not isinstance(initial_exposure, Exposure):
         x_nm, time_s = initial_exposure
         initial_exposure = Exposure(jnp.asarray(x_nm), jnp.asarray(time_s))
-    return Scene(
+    scene = Scene(
         sigma_nm=sigma_nm,
         N_nm_s=N_nm_s,
         N0_J_s=N0_J_s,
@@ -197,6 +215,8 @@ def make_scene(
         pileup=pileup,
         outputs=Outputs(trajectory=trajectory, lateral_force=lateral_force),
     )
+    validate_scene(scene)
+    return scene
 
 
 # Figure 3 of the paper: σ = 50 nm, k = 2 N/m, v = 10 µm/s, U0/A = 6e-6 J/m, so
@@ -205,6 +225,7 @@ _FIGURE_3_N = {"a": 100.0, "b": 10.0, "c": 250.0}
 U0_OVER_A_J_M = 12e-15 / 2e-9
 
 
+@arg.accepts("rippljax.figure_3", panel=arg.Choice(tuple(_FIGURE_3_N)))
 def figure_3(panel: str = "a", **overrides) -> Scene:
     """The scene of the paper's figure 3(a), (b) or (c); keywords override."""
     if panel not in _FIGURE_3_N:
@@ -240,6 +261,7 @@ TAU_RANGE_S = (1e-9, 1e9)
 TAU_OVER_TRANSIT_RANGE = (1e-6, 1e12)
 
 
+@arg.accepts("rippljax.validate_scene", scene=arg.Instance(("rippljax.model.scene:Scene",)))
 def validate_scene(scene: Scene) -> None:
     """Raise ValueError naming the first parameter that is not physical.
 
@@ -299,6 +321,10 @@ def validate_scene(scene: Scene) -> None:
     _validate_effects(scene)
 
 
+#: A scene argument of a public function: a :class:`Scene` that :func:`validate_scene` accepts.
+SCENE = arg.Instance(("rippljax.model.scene:Scene",), then=lambda name, scene: validate_scene(scene))
+
+
 def _concrete(value):
     """A parameter's values as a float64 array (as given), or None when they are traced."""
     try:
@@ -341,6 +367,20 @@ def _validate_effects(scene: Scene) -> None:
     if surface is None:
         return
     _validate_profile("initial_surface", surface.x_nm, surface.height_nm, "height_nm")
+    _validate_coverage(surface.x_nm, _concrete(scene.length_um))
+
+
+def _validate_coverage(x_nm, length_um) -> None:
+    """An initial surface spans the line, 0 to its length (nm), to within one of its own steps at each end:
+    outside its x the solver holds its end values, which for a profile beside the line is a flat surface."""
+    x = _concrete(x_nm)
+    if x is None or length_um is None or x.ndim != 1:
+        return
+    step = float(np.median(np.diff(x)))
+    end = float(np.max(length_um)) * 1e3
+    if x[0] > step or x[-1] < end - step:
+        raise ValueError(f"initial_surface: x_nm spans {x[0]:g} to {x[-1]:g} nm, which does not cover the line "
+                         f"(0 to {end:g} nm from its start); give h0 over the whole line")
 
 
 def _validate_profile(what, x, y, y_name):

@@ -10,6 +10,8 @@ import math
 
 import jax.numpy as jnp
 
+from .. import arguments as arg
+
 #: Fractions of the line where the steady part starts and ends.
 STEADY_START = 0.2
 STEADY_END = 0.8
@@ -20,6 +22,7 @@ def in_steady_part(x, length):
     return (x >= STEADY_START * length) & (x <= STEADY_END * length)
 
 
+@arg.accepts("rippljax.steady_taper", x=arg.Number(array=True), length=arg.Number(0.0, math.inf, lo_open=True))
 def steady_taper(x, length):
     """Weights sin²(π u) over the steady part (u its fraction), zero outside; any length unit."""
     u = (x - STEADY_START * length) / ((STEADY_END - STEADY_START) * length)
