@@ -198,7 +198,7 @@ class CriticalValue(NamedTuple):
 def critical_value(scene: Scene, param: str, *, solver=None, rtol: float = 1e-3, batch: int = 8) -> CriticalValue:
     """Numeric critical N, v or k of ``scene`` (the others fixed; N0/N kept for N) and the criterion's.
 
-    With a viscoplastic τ the numeric value is the edge that Γ's bracket (0.2, 1.6) crosses
+    With a viscoplastic τ the numeric value is the first edge above Γ = 0.2 that Γ's bracket crosses
     (for v: the upper v_c, above which ripples vanish; vτ/σ follows v); the criterion is
     the paper's, which knows no τ. A short τ also closes the ripple window at low
     velocity: docs/sections/viscoplastic.md.

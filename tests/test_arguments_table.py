@@ -11,6 +11,7 @@ is computed. A new public function is covered by declaring its row.
 
 from __future__ import annotations
 
+import importlib
 import inspect
 import math
 
@@ -21,7 +22,7 @@ from hypothesis import strategies as st
 
 import fitting.measurements
 import rippljax as rj
-from rippljax import afm
+import rippljax.afm  # noqa: F401 - imported so that its rows are declared
 from rippljax import arguments as arg
 from rippljax.afm import Topography
 
@@ -33,9 +34,12 @@ NOT_FUNCTIONS = {
     # solvers: their resolution is checked against the scene by ``solver.validate(scene)`` at every door
     "AbstractTipSolver", "DynamicTip", "QuasistaticTracker", "SmoothTracker",
 }
-#: The AFM readers and the measurement of an image, and the series readers, whose rows are required too.
-AFM_DOORS = ("read_topography", "read_gwy", "read_npy", "read_text", "measure_image")
-SERIES_DOORS = ("read_series", "parse_series", "series_from_arrays", "write_series")
+#: The functions of the other namespaces users call whose rows are required too (module -> names): the AFM
+#: readers and the measurement of an image, the series readers. A namespace's new door is one entry here.
+DOORS = {
+    "rippljax.afm": ("read_topography", "read_gwy", "read_npy", "read_text", "measure_image"),
+    "fitting.measurements": ("read_series", "parse_series", "series_from_arrays", "write_series"),
+}
 
 
 def test_every_public_function_has_a_row():
@@ -44,8 +48,8 @@ def test_every_public_function_has_a_row():
         value = getattr(rj, name)
         if callable(value) and name not in NOT_FUNCTIONS and f"rippljax.{name}" not in arg.ACCEPTS:
             missing.append(f"rippljax.{name}")
-    missing += [f"rippljax.afm.{n}" for n in AFM_DOORS if f"rippljax.afm.{n}" not in arg.ACCEPTS]
-    missing += [f"fitting.measurements.{n}" for n in SERIES_DOORS if f"fitting.measurements.{n}" not in arg.ACCEPTS]
+    missing += [f"{module}.{n}" for module, names in DOORS.items() for n in names
+                if f"{module}.{n}" not in arg.ACCEPTS]
     assert not missing, missing
     assert set(NOT_FUNCTIONS) <= set(rj.__all__)  # the exemptions name what exists
 
@@ -152,8 +156,9 @@ def bad(spec) -> st.SearchStrategy:
 
 
 def _function(key):
+    """The function a row declares, as users call it ('rippljax.raster', 'fitting.measurements.read_series')."""
     module, _, name = key.rpartition(".")
-    return {"rippljax": rj, "rippljax.afm": afm, "fitting.measurements": fitting.measurements}[module].__dict__[name]
+    return getattr(importlib.import_module(module), name)
 
 
 CASES = [(key, name) for key, row in sorted(arg.ACCEPTS.items()) for name in row]

@@ -178,7 +178,8 @@ def test_critical_velocity_of_a_short_line_from_the_command_line(capsys):
 
 
 def test_critical_refuses_a_line_that_never_ripples_naming_the_length(capsys):
-    refused(capsys, ["critical", "--param", "k", "--length", "0.25", "--rtol", "0.1"], "--length", "longer line")
+    refused(capsys, ["critical", "--param", "k", "--length", "0.25", "--rtol", "0.1"], "--length", "longer line",
+            "from 0.2 to 6.4")  # the bracket grown twice, 1.6 -> 6.4
 
 
 # ----------------------------------------------------------------------------- the command line's messages

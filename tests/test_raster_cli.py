@@ -83,7 +83,7 @@ def test_scan_over_a_given_profile(tmp_path, capsys):
     out = json.loads(capsys.readouterr().out)
     assert out["single_line"] is None
     x, h = np.loadtxt(profile, delimiter=",", skiprows=1).T
-    scene = rj.figure_3("a", length_um=3.0, initial_surface=(x - x[0], h))  # a text profile's x starts at 0
+    scene = rj.figure_3("a", length_um=3.0, initial_surface=(x, h))  # the file's x, its origin kept
     second = rj.observables(rj.simulate(scene))
     assert out["strokes"]["n_slips"][0] == int(second.n_slips)
     assert out["strokes"]["amplitude_nm"][0] == pytest.approx(float(second.amplitude_nm), rel=1e-5)

@@ -167,7 +167,8 @@ def _criterion_value(scene, param, Gamma_crit, fixed_N0):
 
 MIN_RTOL = regimes.MIN_RTOL
 #: Lines the bisection of regimes.critical_gamma runs: 2 ends, then `batch` per round, each
-#: round cutting the bracket (0.2, 1.6) to 1/(batch + 1) of its width.
+#: round cutting the bracket (0.2, 1.6) to 1/(batch + 1) of its width (more when the top does not ripple
+#: and the bracket is searched from below).
 CRITICAL_BATCH = 8
 
 

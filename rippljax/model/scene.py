@@ -151,19 +151,67 @@ def _alpha_for(pileup: str, alpha):
     raise ValueError(f"pileup: expected one of {PILEUP_LAWS}, got {pileup!r}")
 
 
+#: Accepted range of each parameter, in its unit (far outside any AFM experiment; inside,
+#: every quantity the solver forms stays well within float32: σ 5-500 nm, v 0.1-100 µm/s,
+#: k 0.05-50 N/m and N to 1e4 nm/s are tested). Outside them float32 under- or overflows
+#: and observables come out NaN or wrong (σ = 1e-20 nm: NaN amplitude; N = 1e-30 nm/s: a
+#: smooth amplitude of 1e-15 nm where 1e-32 was due).
+PARAMETER_RANGES = {
+    "sigma_nm": (1e-2, 1e6),
+    "k_N_m": (1e-6, 1e6),
+    "v_um_s": (1e-6, 1e6),
+    "N_nm_s": (0.0, 1e9),
+    "N0_J_s": (0.0, 1.0),
+}
+#: Γ = N0/(kσv) up to this (Γ above ≈ 2 is permanent stick; tested to 1e30 in float32).
+MAX_GAMMA = 1e12
+#: The height scale Nσ/v (nm) of a line with N > 0: heights are this times W/Γ = O(1).
+HEIGHT_SCALE_NM = (1e-9, 1e9)
+#: The pile-up factor α: 1/2 (1D) conserves volume, eq. (4) gives 0.198 (3D).
+ALPHA_RANGE = (0.0, 1.0)
+#: The viscoplastic τ (s), and vτ/σ (τ over the transit time σ/v): far outside any
+#: experiment (figure 7: 5 s; vτ/σ 1e-2 to 1e4 in docs/sections/viscoplastic.md) and
+#: inside float32 (vτ/σ = 1e-300 read as 0 would divide by zero).
+TAU_RANGE_S = (1e-9, 1e9)
+TAU_OVER_TRANSIT_RANGE = (1e-6, 1e12)
+
+
+@dataclasses.dataclass(frozen=True)
+class _SceneParameter(arg.Number):
+    """A scene's physical parameter at :func:`make_scene`'s door: numbers (a batch may be an array) whose values
+    :func:`validate_scene` checks, with its messages, once the scene is built; ``lo``, ``hi`` are its range."""
+
+    array: bool = True
+
+    def check_value(self, name, value):
+        if isinstance(value, (bool, np.bool_, str, bytes)):
+            raise ValueError(f"{name}: expected a number of {self.unit}, got {value!r}")
+        try:
+            array = arg.concrete_array(value)
+        except (TypeError, ValueError):
+            raise ValueError(f"{name}: expected a number of {self.unit}, got {type(value).__name__}") from None
+        if array is not None and array.size == 0:
+            raise ValueError(f"{name}: expected a number of {self.unit}, got an empty array")
+
+
+def _parameter(name, unit, strictly_positive=True):
+    lo, hi = PARAMETER_RANGES.get(name, (0.0, math.inf))
+    return _SceneParameter(lo, hi, lo_open=strictly_positive, unit=unit)
+
+
 @arg.accepts(
     "rippljax.make_scene",
-    sigma_nm=arg.Number(0.0, math.inf, lo_open=True, unit="nm", array=True),
-    N_nm_s=arg.Number(0.0, math.inf, unit="nm/s", array=True),
-    N0_J_s=arg.Number(0.0, math.inf, unit="J/s", array=True),
-    k_N_m=arg.Number(0.0, math.inf, lo_open=True, unit="N/m", array=True),
-    v_um_s=arg.Number(0.0, math.inf, lo_open=True, unit="um/s", array=True),
-    length_um=arg.Number(0.0, math.inf, lo_open=True, unit="um", array=True),
+    sigma_nm=_parameter("sigma_nm", "nm"),
+    N_nm_s=_parameter("N_nm_s", "nm/s", strictly_positive=False),
+    N0_J_s=_parameter("N0_J_s", "J/s", strictly_positive=False),
+    k_N_m=_parameter("k_N_m", "N/m"),
+    v_um_s=_parameter("v_um_s", "um/s"),
+    length_um=_parameter("length_um", "um"),
     pileup=arg.Choice(PILEUP_LAWS),
     alpha=dataclasses.replace(arg.PILEUP_FACTOR, optional=True),
     trajectory=arg.Flag(),
     lateral_force=arg.Flag(),
-    indentation_tau_s=arg.Number(0.0, math.inf, lo_open=True, unit="s", optional=True, array=True),
+    indentation_tau_s=_SceneParameter(*TAU_RANGE_S, unit="s", optional=True),
     initial_surface=arg.Pair(("rippljax.model.scene:Surface",)),
     initial_exposure=arg.Pair(("rippljax.model.scene:Exposure",)),
 )
@@ -236,29 +284,6 @@ def figure_3(panel: str = "a", **overrides) -> Scene:
     return make_scene(**params)
 
 
-#: Accepted range of each parameter, in its unit (far outside any AFM experiment; inside,
-#: every quantity the solver forms stays well within float32: σ 5-500 nm, v 0.1-100 µm/s,
-#: k 0.05-50 N/m and N to 1e4 nm/s are tested). Outside them float32 under- or overflows
-#: and observables come out NaN or wrong (σ = 1e-20 nm: NaN amplitude; N = 1e-30 nm/s: a
-#: smooth amplitude of 1e-15 nm where 1e-32 was due).
-PARAMETER_RANGES = {
-    "sigma_nm": (1e-2, 1e6),
-    "k_N_m": (1e-6, 1e6),
-    "v_um_s": (1e-6, 1e6),
-    "N_nm_s": (0.0, 1e9),
-    "N0_J_s": (0.0, 1.0),
-}
-#: Γ = N0/(kσv) up to this (Γ above ≈ 2 is permanent stick; tested to 1e30 in float32).
-MAX_GAMMA = 1e12
-#: The height scale Nσ/v (nm) of a line with N > 0: heights are this times W/Γ = O(1).
-HEIGHT_SCALE_NM = (1e-9, 1e9)
-#: The pile-up factor α: 1/2 (1D) conserves volume, eq. (4) gives 0.198 (3D).
-ALPHA_RANGE = (0.0, 1.0)
-#: The viscoplastic τ (s), and vτ/σ (τ over the transit time σ/v): far outside any
-#: experiment (figure 7: 5 s; vτ/σ 1e-2 to 1e4 in docs/sections/viscoplastic.md) and
-#: inside float32 (vτ/σ = 1e-300 read as 0 would divide by zero).
-TAU_RANGE_S = (1e-9, 1e9)
-TAU_OVER_TRANSIT_RANGE = (1e-6, 1e12)
 
 
 @arg.accepts("rippljax.validate_scene", scene=arg.Instance(("rippljax.model.scene:Scene",)))
