@@ -103,6 +103,11 @@ class Number(Spec):
     optional: bool = False
     array: bool = False
     nan_ok: bool = False  # NaN marks a missing value (an empty cell)
+    #: the function checks the values itself, with its own messages (the door: that they are numbers);
+    #: ``lo``, ``hi`` still say what it accepts
+    deferred: bool = False
+    #: the parameter whose value the function's message names this one by (None: this one's name)
+    reported_as: str | None = None
 
     def describe(self) -> str:
         unit = f" {self.unit}" if self.unit else ""
@@ -130,6 +135,8 @@ class Number(Spec):
             raise ValueError(f"{name}: expected one number, got an array of shape {array.shape}")
         if array.size == 0:
             raise ValueError(f"{name}: expected {self.describe()}, got an empty array")
+        if self.deferred:
+            return
         bad = (~np.isfinite(array) & ~(self.nan_ok & np.isnan(array))) | (array < self.lo) | (array > self.hi)
         bad |= (array <= self.lo) if self.lo_open else False
         bad |= (array >= self.hi) if self.hi_open else False

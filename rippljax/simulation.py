@@ -80,7 +80,8 @@ def concrete_length_over_sigma(scene: Scene) -> float:
     return value
 
 
-@arg.accepts("rippljax.layout_for", length_over_sigma=arg.Number(0.0, math.inf, lo_open=True),
+@arg.accepts("rippljax.layout_for",
+             length_over_sigma=arg.Number(0.0, math.inf, lo_open=True, deferred=True, reported_as="where"),
              solver=arg.SOLVER, where=arg.Text(), nodes_where=arg.Text(optional=True),
              steps_where=arg.Text(optional=True), names=arg.Instance(("builtins:dict",), optional=True))
 def layout_for(length_over_sigma: float, solver: AbstractTipSolver | None = None, *, where: str = "length_um",

@@ -179,7 +179,11 @@ def test_bad_values_are_refused_naming_the_parameter(key, name):
         args = [values.pop(p) for p in positional if p in values]
         with pytest.raises(ValueError) as caught:
             function(*args, **values)
-        assert str(caught.value).startswith(f"{name}: "), (key, name, value, str(caught.value))
+        # a type refused at the door names the parameter; a value a function checks itself may be named
+        # as one of its arguments says (``layout_for``'s ``where``)
+        reported = getattr(row[name], "reported_as", None)
+        names = (name,) if reported is None else (name, dict(good, **{name: value})[reported])
+        assert str(caught.value).startswith(tuple(f"{n}: " for n in names)), (key, name, value, str(caught.value))
 
     refused()
 

@@ -18,7 +18,8 @@ from fitting.measurements import COLUMNS, ERRORS, OPTIONAL, REQUIRED, Measuremen
 SETTINGS = settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 MESSAGE = re.compile(r"^(?P<name>.+):(?P<line>\d+):(?P<col>\d+): \S")
 
-positive = st.floats(min_value=1e-9, max_value=1e9, allow_nan=False, allow_infinity=False, exclude_min=False)
+# plausible values of every column (VALUE_RANGES: lengths and forces from 1e-6 to 1e9, velocities to 1e6)
+positive = st.floats(min_value=1e-6, max_value=1e6, allow_nan=False, allow_infinity=False, exclude_min=False)
 non_negative = st.one_of(st.just(0.0), positive)
 
 
@@ -196,3 +197,29 @@ def test_errors_name_the_value_column_when_the_error_is_missing():
             assert (line, col) == (2, REQUIRED.index(err) + 1) and value in message
         else:
             raise AssertionError(f"missing {err} accepted")
+
+
+@SETTINGS
+@given(valid_files(), st.data())
+def test_an_implausible_value_is_named_by_line_and_column(case, data):
+    """A value beyond its column's plausible range (a unit mistake: λ = 1e300 nm, v = 1e-9 µm/s) is refused
+    naming its line and column, not fitted to an overflowing χ²."""
+    from fitting.measurements import VALUE_RANGES
+
+    text, body, header, _ = case
+    lines = re.split(r"\r\n|\r|\n", text)
+    data_lines = [i for i, line in enumerate(lines) if line.strip() and not line.lstrip().startswith("#")][1:]
+    i = data.draw(st.sampled_from(data_lines))
+    cells = lines[i].split(",")
+    filled = [j for j, cell in enumerate(cells) if cell.strip() and float(cell) != 0]
+    if not filled:
+        return
+    j = data.draw(st.sampled_from(filled))
+    lo, hi, _ = VALUE_RANGES[header[j]]
+    cells[j] = repr(data.draw(st.one_of(st.floats(min_value=hi, exclude_min=True, allow_infinity=False),
+                                        st.floats(min_value=1e-300, max_value=lo, exclude_max=True))))
+    lines[i] = ",".join(cells)
+    series, error = parse_or_error("\n".join(lines))
+    assert error is not None, cells[j]
+    line, col, message = error
+    assert (line, col) == (i + 1, j + 1) and "plausible" in message, message

@@ -176,27 +176,11 @@ TAU_RANGE_S = (1e-9, 1e9)
 TAU_OVER_TRANSIT_RANGE = (1e-6, 1e12)
 
 
-@dataclasses.dataclass(frozen=True)
-class _SceneParameter(arg.Number):
-    """A scene's physical parameter at :func:`make_scene`'s door: numbers (a batch may be an array) whose values
-    :func:`validate_scene` checks, with its messages, once the scene is built; ``lo``, ``hi`` are its range."""
-
-    array: bool = True
-
-    def check_value(self, name, value):
-        if isinstance(value, (bool, np.bool_, str, bytes)):
-            raise ValueError(f"{name}: expected a number of {self.unit}, got {value!r}")
-        try:
-            array = arg.concrete_array(value)
-        except (TypeError, ValueError):
-            raise ValueError(f"{name}: expected a number of {self.unit}, got {type(value).__name__}") from None
-        if array is not None and array.size == 0:
-            raise ValueError(f"{name}: expected a number of {self.unit}, got an empty array")
-
-
 def _parameter(name, unit, strictly_positive=True):
+    """The door of a scene's physical parameter: numbers (a batch may be an array) whose values
+    :func:`validate_scene` checks, with its messages, once the scene is built."""
     lo, hi = PARAMETER_RANGES.get(name, (0.0, math.inf))
-    return _SceneParameter(lo, hi, lo_open=strictly_positive, unit=unit)
+    return arg.Number(lo, hi, lo_open=strictly_positive, unit=unit, array=True, deferred=True)
 
 
 @arg.accepts(
@@ -211,7 +195,7 @@ def _parameter(name, unit, strictly_positive=True):
     alpha=dataclasses.replace(arg.PILEUP_FACTOR, optional=True),
     trajectory=arg.Flag(),
     lateral_force=arg.Flag(),
-    indentation_tau_s=_SceneParameter(*TAU_RANGE_S, unit="s", optional=True),
+    indentation_tau_s=arg.Number(*TAU_RANGE_S, unit="s", optional=True, array=True, deferred=True),
     initial_surface=arg.Pair(("rippljax.model.scene:Surface",)),
     initial_exposure=arg.Pair(("rippljax.model.scene:Exposure",)),
 )
