@@ -1,4 +1,4 @@
-"""The defects found by trying the newest surfaces as a new user would, each refused or answered right.
+"""Inputs a new user tries on the scan programs, the image observables, critical values and fits: each refused or answered right.
 
 Python API: a ``ValueError`` naming the parameter. Command line: exit code 2 and
 one line naming the flag or the file:line:column, nothing written, or the right
@@ -261,3 +261,17 @@ def test_fit_json_is_strict(capsys, tmp_path, monkeypatch):
     assert code == 0, err
     result = strict_json(out)
     assert result["chi2_drop"] is None and result["nan_value"] is None
+
+
+def test_every_command_writes_json_through_the_strict_helper():
+    """One writer of JSON for every command (``json_text``: non-finite numbers as null, ``allow_nan=False``)."""
+    import pathlib
+
+    import rippljax.cli as cli
+    from rippljax.cli.common import json_text
+
+    folder = pathlib.Path(cli.__file__).parent
+    writers = {path.name for path in folder.glob("*.py") if "json.dump" in path.read_text(encoding="utf-8")}
+    assert writers == {"common.py"}, writers
+    assert strict_json(json_text({"a": math.inf, "b": [math.nan, 1.0], "c": np.float32("nan")})) == \
+        {"a": None, "b": [None, 1.0], "c": None}
