@@ -1,7 +1,7 @@
 """What each public function accepts: one table, and the check at its door.
 
-Every public function of ``rippljax`` (and of the fitting layer) is declared
-with :func:`accepts`, one :class:`Spec` per parameter: the declaration is a row
+Every public function of ``rippljax`` (and of the fitting layer: its series
+readers so far) is declared with :func:`accepts`, one :class:`Spec` per parameter: the declaration is a row
 of :data:`ACCEPTS`, and the wrapped function checks each argument against its
 spec before it does anything else, raising a ``ValueError`` that starts with
 the parameter's name (``"n_lines: ..."``; the command line spells it as its
@@ -29,7 +29,8 @@ ACCEPTS: dict[str, dict[str, "Spec"]] = {}
 
 
 def concrete_array(value):
-    """``value`` as a float64 array, or None when it is traced (or not numbers at all: see ``numeric``)."""
+    """``value`` as a float64 array (as given: float32 would turn 1e-300 into 0), or None when it is traced;
+    TypeError or ValueError when it is not numbers."""
     try:
         return np.asarray(value, dtype=np.float64)
     except (jax.errors.ConcretizationTypeError, jax.errors.TracerArrayConversionError):
@@ -242,6 +243,20 @@ class Callback(Spec):
                              f"got {_shown(value)}")
 
 
+@dataclasses.dataclass(frozen=True)
+class Pair(Spec):
+    """An instance of ``types`` or a pair (x, values) of sequences (what they hold is the function's to check)."""
+
+    types: tuple
+    optional: bool = True
+
+    def check_value(self, name, value):
+        if isinstance(value, tuple(_resolve(t) for t in self.types)):
+            return
+        if not isinstance(value, (tuple, list)) or len(value) != 2:
+            raise ValueError(f"{name}: expected a pair (x_nm, values) of arrays, got {_shown(value)}")
+
+
 def check_arguments(function: str, arguments: dict) -> None:
     """Check ``arguments`` (parameter -> value) against ``function``'s row of :data:`ACCEPTS`."""
     row = ACCEPTS[function]
@@ -279,20 +294,6 @@ def accepts(public_name: str | None = None, /, **specs):
         return checked
 
     return declare
-
-
-@dataclasses.dataclass(frozen=True)
-class Pair(Spec):
-    """An instance of ``types`` or a pair (x, y) of numbers' sequences; what they hold is checked by ``then``."""
-
-    types: tuple
-    optional: bool = True
-
-    def check_value(self, name, value):
-        if isinstance(value, tuple(_resolve(t) for t in self.types)):
-            return
-        if not isinstance(value, (tuple, list)) or len(value) != 2:
-            raise ValueError(f"{name}: expected a pair (x_nm, values) of arrays, got {_shown(value)}")
 
 
 #: the specs many rows share (a scene's own spec, which validates it, is :data:`rippljax.model.scene.SCENE`)
