@@ -197,7 +197,7 @@ class Instance(Spec):
         classes = tuple(_resolve(t) for t in self.types)
         if not isinstance(value, classes):
             wanted = " or ".join(c.__name__ for c in classes)
-            raise ValueError(f"{name}: expected a {wanted}, got {type(value).__name__}")
+            raise ValueError(f"{name}: expected an instance of {wanted}, got {type(value).__name__}")
         if self.then is not None:
             self.then(name, value)
 
