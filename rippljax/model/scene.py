@@ -18,6 +18,7 @@ import numpy as np
 
 from . import groups
 from .kernel import alpha_1d, alpha_3d
+from .. import arguments as arg
 
 PILEUP_LAWS = ("1d", "3d", "custom")
 
@@ -150,71 +151,6 @@ def _alpha_for(pileup: str, alpha):
     raise ValueError(f"pileup: expected one of {PILEUP_LAWS}, got {pileup!r}")
 
 
-def make_scene(
-    *,
-    sigma_nm=50.0,
-    N_nm_s=100.0,
-    N0_J_s=0.6e-12,
-    k_N_m=2.0,
-    v_um_s=10.0,
-    length_um=10.0,
-    pileup: str = "1d",
-    alpha=None,
-    trajectory: bool = False,
-    lateral_force: bool = False,
-    indentation_tau_s=None,
-    initial_surface=None,
-    initial_exposure=None,
-) -> Scene:
-    """Build a scene; defaults are the paper's figure 3(a).
-
-    ``pileup`` is "1d" (α = 1/2, volume conserved), "3d" (α from eq. 4) or
-    "custom"; passing ``alpha`` alone selects "custom". ``indentation_tau_s``:
-    τ (s) of the viscoplastic rate, None for the paper's model.
-    ``initial_surface``: a :class:`Surface`, or a pair (x_nm, height_nm), the
-    line starts from; None for a flat surface. ``initial_exposure``: with τ, an
-    :class:`Exposure`, or a pair (x_nm, time_s), the line starts from; None for fresh material.
-    """
-    if alpha is not None and pileup == "1d":
-        pileup = "custom"
-    if initial_surface is not None and not isinstance(initial_surface, Surface):
-        x_nm, height_nm = initial_surface
-        initial_surface = Surface(jnp.asarray(x_nm), jnp.asarray(height_nm))
-    if initial_exposure is not None and not isinstance(initial_exposure, Exposure):
-        x_nm, time_s = initial_exposure
-        initial_exposure = Exposure(jnp.asarray(x_nm), jnp.asarray(time_s))
-    return Scene(
-        sigma_nm=sigma_nm,
-        N_nm_s=N_nm_s,
-        N0_J_s=N0_J_s,
-        k_N_m=k_N_m,
-        v_um_s=v_um_s,
-        length_um=length_um,
-        alpha=_alpha_for(pileup, alpha),
-        indentation_tau_s=indentation_tau_s,
-        initial_surface=initial_surface,
-        initial_exposure=initial_exposure,
-        pileup=pileup,
-        outputs=Outputs(trajectory=trajectory, lateral_force=lateral_force),
-    )
-
-
-# Figure 3 of the paper: σ = 50 nm, k = 2 N/m, v = 10 µm/s, U0/A = 6e-6 J/m, so
-# N0 = 6e-6 J/m · N scales with N (DESIGN.md section 1).
-_FIGURE_3_N = {"a": 100.0, "b": 10.0, "c": 250.0}
-U0_OVER_A_J_M = 12e-15 / 2e-9
-
-
-def figure_3(panel: str = "a", **overrides) -> Scene:
-    """The scene of the paper's figure 3(a), (b) or (c); keywords override."""
-    if panel not in _FIGURE_3_N:
-        raise ValueError(f"panel: expected 'a', 'b' or 'c', got {panel!r}")
-    N = _FIGURE_3_N[panel]
-    params = dict(N_nm_s=N, N0_J_s=U0_OVER_A_J_M * N * 1e-9)
-    params.update(overrides)
-    return make_scene(**params)
-
-
 #: Accepted range of each parameter, in its unit (far outside any AFM experiment; inside,
 #: every quantity the solver forms stays well within float32: σ 5-500 nm, v 0.1-100 µm/s,
 #: k 0.05-50 N/m and N to 1e4 nm/s are tested). Outside them float32 under- or overflows
@@ -240,6 +176,101 @@ TAU_RANGE_S = (1e-9, 1e9)
 TAU_OVER_TRANSIT_RANGE = (1e-6, 1e12)
 
 
+def _parameter(name, unit, strictly_positive=True):
+    """The door of a scene's physical parameter: numbers (a batch may be an array) whose values
+    :func:`validate_scene` checks, with its messages, once the scene is built."""
+    lo, hi = PARAMETER_RANGES.get(name, (0.0, math.inf))
+    return arg.Number(lo, hi, lo_open=strictly_positive, unit=unit, array=True, deferred=True)
+
+
+@arg.accepts(
+    "rippljax.make_scene",
+    sigma_nm=_parameter("sigma_nm", "nm"),
+    N_nm_s=_parameter("N_nm_s", "nm/s", strictly_positive=False),
+    N0_J_s=_parameter("N0_J_s", "J/s", strictly_positive=False),
+    k_N_m=_parameter("k_N_m", "N/m"),
+    v_um_s=_parameter("v_um_s", "um/s"),
+    length_um=_parameter("length_um", "um"),
+    pileup=arg.Choice(PILEUP_LAWS),
+    alpha=dataclasses.replace(arg.PILEUP_FACTOR, optional=True),
+    trajectory=arg.Flag(),
+    lateral_force=arg.Flag(),
+    indentation_tau_s=arg.Number(*TAU_RANGE_S, unit="s", optional=True, array=True, deferred=True),
+    initial_surface=arg.Pair(("rippljax.model.scene:Surface",)),
+    initial_exposure=arg.Pair(("rippljax.model.scene:Exposure",)),
+)
+def make_scene(
+    *,
+    sigma_nm=50.0,
+    N_nm_s=100.0,
+    N0_J_s=0.6e-12,
+    k_N_m=2.0,
+    v_um_s=10.0,
+    length_um=10.0,
+    pileup: str = "1d",
+    alpha=None,
+    trajectory: bool = False,
+    lateral_force: bool = False,
+    indentation_tau_s=None,
+    initial_surface=None,
+    initial_exposure=None,
+) -> Scene:
+    """Build a scene; defaults are the paper's figure 3(a).
+
+    ``pileup`` is "1d" (α = 1/2, volume conserved), "3d" (α from eq. 4) or
+    "custom"; passing ``alpha`` alone selects "custom". ``indentation_tau_s``:
+    τ (s) of the viscoplastic rate, None for the paper's model.
+    ``initial_surface``: a :class:`Surface`, or a pair (x_nm, height_nm), the
+    line starts from; None for a flat surface. ``initial_exposure``: with τ, an
+    :class:`Exposure`, or a pair (x_nm, time_s), the line starts from; None for fresh material.
+    The scene is checked (:func:`validate_scene`) before it is returned.
+    """
+    if alpha is not None and pileup == "1d":
+        pileup = "custom"
+    if initial_surface is not None and not isinstance(initial_surface, Surface):
+        x_nm, height_nm = initial_surface
+        initial_surface = Surface(jnp.asarray(x_nm), jnp.asarray(height_nm))
+    if initial_exposure is not None and not isinstance(initial_exposure, Exposure):
+        x_nm, time_s = initial_exposure
+        initial_exposure = Exposure(jnp.asarray(x_nm), jnp.asarray(time_s))
+    scene = Scene(
+        sigma_nm=sigma_nm,
+        N_nm_s=N_nm_s,
+        N0_J_s=N0_J_s,
+        k_N_m=k_N_m,
+        v_um_s=v_um_s,
+        length_um=length_um,
+        alpha=_alpha_for(pileup, alpha),
+        indentation_tau_s=indentation_tau_s,
+        initial_surface=initial_surface,
+        initial_exposure=initial_exposure,
+        pileup=pileup,
+        outputs=Outputs(trajectory=trajectory, lateral_force=lateral_force),
+    )
+    validate_scene(scene)
+    return scene
+
+
+# Figure 3 of the paper: σ = 50 nm, k = 2 N/m, v = 10 µm/s, U0/A = 6e-6 J/m, so
+# N0 = 6e-6 J/m · N scales with N (DESIGN.md section 1).
+_FIGURE_3_N = {"a": 100.0, "b": 10.0, "c": 250.0}
+U0_OVER_A_J_M = 12e-15 / 2e-9
+
+
+@arg.accepts("rippljax.figure_3", panel=arg.Choice(tuple(_FIGURE_3_N)))
+def figure_3(panel: str = "a", **overrides) -> Scene:
+    """The scene of the paper's figure 3(a), (b) or (c); keywords override."""
+    if panel not in _FIGURE_3_N:
+        raise ValueError(f"panel: expected 'a', 'b' or 'c', got {panel!r}")
+    N = _FIGURE_3_N[panel]
+    params = dict(N_nm_s=N, N0_J_s=U0_OVER_A_J_M * N * 1e-9)
+    params.update(overrides)
+    return make_scene(**params)
+
+
+
+
+@arg.accepts("rippljax.validate_scene", scene=arg.Instance(("rippljax.model.scene:Scene",)))
 def validate_scene(scene: Scene) -> None:
     """Raise ValueError naming the first parameter that is not physical.
 
@@ -299,6 +330,10 @@ def validate_scene(scene: Scene) -> None:
     _validate_effects(scene)
 
 
+#: A scene argument of a public function: a :class:`Scene` that :func:`validate_scene` accepts.
+SCENE = arg.Instance(("rippljax.model.scene:Scene",), then=lambda name, scene: validate_scene(scene))
+
+
 def _concrete(value):
     """A parameter's values as a float64 array (as given), or None when they are traced."""
     try:
@@ -341,6 +376,20 @@ def _validate_effects(scene: Scene) -> None:
     if surface is None:
         return
     _validate_profile("initial_surface", surface.x_nm, surface.height_nm, "height_nm")
+    _validate_coverage(surface.x_nm, _concrete(scene.length_um))
+
+
+def _validate_coverage(x_nm, length_um) -> None:
+    """An initial surface spans the line, 0 to its length (nm), to within one of its own steps at each end:
+    outside its x the solver holds its end values, which for a profile beside the line is a flat surface."""
+    x = _concrete(x_nm)
+    if x is None or length_um is None or x.ndim != 1:
+        return
+    step = float(np.median(np.diff(x)))
+    end = float(np.max(length_um)) * 1e3
+    if x[0] > step or x[-1] < end - step:
+        raise ValueError(f"initial_surface: x_nm spans {x[0]:g} to {x[-1]:g} nm, which does not cover the line "
+                         f"(0 to {end:g} nm from its start); give h0 over the whole line")
 
 
 def _validate_profile(what, x, y, y_name):
