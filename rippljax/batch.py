@@ -44,7 +44,8 @@ def _round(x):
 
 
 def _device_mesh(devices):
-    devices = jax.local_devices() if devices is None else list(devices)
+    # all processes' devices: the local ones, unless jax.distributed joined several processes
+    devices = jax.devices() if devices is None else list(devices)
     return Mesh(np.asarray(devices), ("batch",))
 
 
@@ -179,8 +180,9 @@ def run_lines(
             not compile per length (a fit's finite differences); default: each
             distinct L/σ gets its own, as :func:`rippljax.simulate` does.
         chunk_size: lines per compiled batch (bounds memory); devices: the devices
-            to shard each batch over (default all local ones; under
-            ``jax.distributed`` pass ``jax.devices()``); progress: print progress
+            to shard each batch over (default ``jax.devices()``: the local ones, or
+            every process's under ``jax.distributed``, :mod:`rippljax.distributed`);
+            progress: print progress
             to stderr (default: when more than one chunk), or a callable taking the
             number of lines done; label: the progress line's name.
 

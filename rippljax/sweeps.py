@@ -104,8 +104,8 @@ def sweep(
 
     axes: ``{"k_N_m": [...]}`` or two such entries (a 2-D grid, ``ij`` order).
     chunk_size: lines per compiled batch (bounds memory). devices: the devices
-    to shard each batch over (default all local ones; under
-    ``jax.distributed`` pass ``jax.devices()``). progress: print progress to
+    to shard each batch over (default ``jax.devices()``: every process's
+    under ``jax.distributed``). progress: print progress to
     stderr (default: when more than one chunk), or a callable taking the
     number of lines done.
     """

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import math
 
 import jax
@@ -9,7 +10,7 @@ import numpy as np
 
 import rippljax as rj
 
-from .. import regimes
+from .. import distributed, regimes
 from ..model.limits import MAX_SWEEP_POINTS, check_batch
 from ..model.scene import validate_scene
 from ..plotting import plot_sweeps
@@ -40,6 +41,7 @@ def add_parser(sub):
     p.add_argument("--json", action="store_true", help="print a JSON list, one object per point")
     p.add_argument("--plot", metavar="FILE.png", help="write a figure 4-style plot")
     p.add_argument("--force", action="store_true", help="overwrite an existing --plot file")
+    _add_process_flags(p)
 
     c = sub.add_parser("critical", help="numeric critical N, v or k beside the analytic criterion")
     add_scene_flags(c)
@@ -54,6 +56,36 @@ def add_parser(sub):
     law.add_argument("--alpha", type=finite_float("--alpha"), default=None, help="pile-up factor α")
     r.add_argument("--x64", action="store_true", help="compute in float64")
     r.add_argument("--json", action="store_true", help="print one JSON object")
+
+
+#: The names of rippljax.distributed's arguments as the sweep's flags.
+PROCESS_FLAGS = {"coordinator_address": "--coordinator", "num_processes": "--num-processes",
+                 "process_id": "--process-id", "timeout_s": "--process-timeout"}
+
+
+def _add_process_flags(p):
+    group = p.add_argument_group("one sweep run by several processes (jax.distributed; docs/sections/sweeps.md)")
+    group.add_argument("--coordinator", metavar="HOST:PORT",
+                       help="process 0's address and a free port, the same in every process")
+    group.add_argument("--num-processes", type=int_flag("--num-processes"), help="processes running this sweep")
+    group.add_argument("--process-id", type=int_flag("--process-id"),
+                       help="this process, 0 to --num-processes - 1; process 0 prints and writes the results")
+    group.add_argument("--process-timeout", type=int_flag("--process-timeout"), default=distributed.DEFAULT_TIMEOUT_S,
+                       help=f"seconds to wait for the other processes before failing [{distributed.DEFAULT_TIMEOUT_S}]")
+
+
+def _process_group(args):
+    """(coordinator, processes, this process) when the sweep is shared by processes, else None; checked."""
+    given = (args.coordinator, args.num_processes, args.process_id)
+    if all(value is None for value in given):
+        return None
+    if any(value is None for value in given):
+        raise InputError("--coordinator, --num-processes, --process-id: give all three to share the sweep")
+    try:
+        distributed.check_arguments(*given, args.process_timeout)
+    except ValueError as error:
+        raise InputError(flag_message(error, PROCESS_FLAGS)) from None
+    return given
 
 
 def run(args) -> int:
@@ -115,7 +147,10 @@ def _sweep(args):
         raise InputError(f"--chunk-size: must be >= 1, got {args.chunk_size}")
     if args.fixed_N0 and args.param not in ("N", "all"):
         raise InputError(f"--fixed-N0: applies to --param N (or all), not to --param {args.param}")
-    check_output_path("--plot", args.plot, args.force)
+    group = _process_group(args)
+    lead = group is None or group[2] == 0  # only process 0 writes: the others' --plot is not checked
+    if lead:
+        check_output_path("--plot", args.plot, args.force)
     scene, solver, layout = _base(args)
     params = list(SWEEP_PARAMS) if args.param == "all" else [args.param]
     axes, lines = {}, 0
@@ -129,12 +164,19 @@ def _sweep(args):
         check_batch(layout, lines, args.chunk_size, where="--num")
     except ValueError as error:
         raise InputError(flag_message(error)) from None
+    if group is not None:  # last: every input is checked before this process joins the others
+        try:
+            distributed.start(*group, timeout_s=args.process_timeout)
+        except ValueError as error:
+            raise InputError(flag_message(error, PROCESS_FLAGS)) from None
     criterion_gamma = regimes.criterion_gamma(float(scene.alpha))
     records, panels = [], []
     for param in params:
         field, unit, _ = SWEEP_PARAMS[param]
         x = axes[param]
-        result = sweep(scene, {field: x}, solver=solver, scale_N0_with_N=not args.fixed_N0, chunk_size=args.chunk_size)
+        with contextlib.nullcontext() if group is None else distributed.native_stdout_to_stderr():
+            result = sweep(scene, {field: x}, solver=solver, scale_N0_with_N=not args.fixed_N0,
+                           chunk_size=args.chunk_size)
         obs = result.observables
         for i in range(len(x)):
             inputs = {name: float(result.params[name][i]) for name in ("N_nm_s", "N0_J_s", "k_N_m", "v_um_s", "sigma_nm")}
@@ -148,6 +190,8 @@ def _sweep(args):
         criterion = _criterion_value(scene, param, criterion_gamma, args.fixed_N0)
         panels.append({"param": param, "field": field, "unit": unit, "x": x, "observables": obs,
                        "numeric": _transition(x, np.asarray(obs.rippled)), "criterion": criterion})
+    if not lead:
+        return 0
     write_outputs([("--plot", args.plot, lambda path: plot_sweeps(panels, path))])
     if args.json:
         print(json_text(records))
