@@ -22,11 +22,27 @@ MASTER_GAMMAS = np.array([0.3, 0.6, 0.9, 1.2, 1.5])
 MASTER_LENGTH_OVER_SIGMA = 40.0
 
 
+def _recording_chunk_devices():
+    """Record, for every chunk the batch driver runs, its devices in all and those of this process."""
+    from rippljax import batch
+
+    seen, run = [], batch._ChunkRunner.fn
+
+    def fn(self, x):
+        seen.append((len(x.sharding.device_set), len(x.addressable_shards)))
+        return run(self, x)
+
+    batch._ChunkRunner.fn = fn
+    return seen
+
+
 def _results():
     import jax
 
     import rippljax as rj
     from rippljax.master.tabulate import tabulate
+
+    chunks = _recording_chunk_devices()
 
     scene = rj.figure_3("a").replace(length_um=SWEEP_LENGTH_UM)
     result = rj.sweep(scene, {"k_N_m": SWEEP_K_N_M}, chunk_size=SWEEP_CHUNK)
@@ -34,7 +50,7 @@ def _results():
            if value is not None}
     out |= {f"master_{name}": np.asarray(value)
             for name, value in tabulate(MASTER_GAMMAS, length_over_sigma=MASTER_LENGTH_OVER_SIGMA).items()}
-    out |= {"process_count": jax.process_count(), "device_count": jax.device_count(),
+    out |= {"chunk_devices": np.array(chunks), "process_count": jax.process_count(), "device_count": jax.device_count(),
             "local_device_count": jax.local_device_count()}
     return out
 

@@ -76,10 +76,13 @@ def runs(tmp_path_factory):
 
 
 def test_two_processes_share_the_devices(runs):
+    # every chunk (sweep: two, master curves: one) spans both processes' devices, one of them local
     for rank in runs["processes"]:
         assert (int(rank["process_count"]), int(rank["device_count"]), int(rank["local_device_count"])) == (2, 2, 1)
+        np.testing.assert_array_equal(rank["chunk_devices"], [[2, 1]] * 3)
     ref = runs["reference"]
     assert (int(ref["process_count"]), int(ref["device_count"])) == (1, 2)
+    np.testing.assert_array_equal(ref["chunk_devices"], [[2, 2]] * 3)
 
 
 @pytest.mark.parametrize("table", ["sweep", "master"])
