@@ -1,4 +1,5 @@
 import gc
+import os
 import pathlib
 import sys
 
@@ -6,6 +7,34 @@ import pytest
 
 # the NumPy reference lives beside the tests, not in the package
 sys.path.insert(0, str(pathlib.Path(__file__).parent))
+
+#: Where the suite keeps compiled programs between runs (RIPPLJAX_TEST_COMPILATION_CACHE overrides; "off"
+#: disables), and the cap on its size, beyond which JAX evicts the least recently used programs.
+COMPILATION_CACHE = pathlib.Path(os.environ.get("XDG_CACHE_HOME", pathlib.Path.home() / ".cache"),
+                                 "rippljax", "test-compilation-cache")
+COMPILATION_CACHE_MAX_BYTES = 2 * 1024**3
+
+
+def _use_persistent_compilation_cache():
+    """Keep every compiled program of the suite on disk, for this run's other processes and the next run.
+
+    The suite compiles the same programs many times over: in each xdist worker, again after each module
+    (the fixture below drops them), and in every ``python -m rippljax`` it starts. JAX's persistent
+    cache turns each repeat into a load. Set through the environment before JAX is imported, so the
+    subprocesses the tests start inherit it. A cached program is the same executable, so no result
+    changes; what it saves is compile time only. The cache lives outside the checkout: a clean clone
+    (CI) starts cold unless the runner keeps it, a contributor's repeated runs find it warm.
+    """
+    where = os.environ.get("RIPPLJAX_TEST_COMPILATION_CACHE", str(COMPILATION_CACHE))
+    if where.lower() in ("", "0", "off", "none"):
+        return
+    os.environ.setdefault("JAX_COMPILATION_CACHE_DIR", where)
+    # programs of over 0.1 s to compile (the default, 1 s, would leave out most of the suite's)
+    os.environ.setdefault("JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS", "0.1")
+    os.environ.setdefault("JAX_COMPILATION_CACHE_MAX_SIZE", str(COMPILATION_CACHE_MAX_BYTES))
+
+
+_use_persistent_compilation_cache()
 
 
 @pytest.fixture(scope="session")
