@@ -125,3 +125,20 @@ def test_bad_process_flags_exit_2_naming_the_flag(flags, named, capsys, monkeypa
     assert main(["sweep", *SWEEP_ARGS, *flags]) == 2
     err = capsys.readouterr().err
     assert err.startswith(f"rippljax: error: {named}") and err.count("\n") == 1, err
+
+
+@pytest.mark.parametrize("args, named", [
+    (("127.0.0.1", 2, 0), "coordinator_address"),
+    (("127.0.0.1:0", 2, 0), "coordinator_address"),
+    (("127.0.0.1:1234", 0, 0), "num_processes"),
+    (("127.0.0.1:1234", 2.0, 0), "num_processes"),
+    (("127.0.0.1:1234", 2, 2), "process_id"),
+    (("127.0.0.1:1234", 2, True), "process_id"),
+])
+def test_bad_process_arguments_raise_naming_them(args, named):
+    from rippljax import distributed
+
+    with pytest.raises(ValueError, match=f"^{named}: "):
+        distributed.start(*args, timeout_s=5)
+    with pytest.raises(ValueError, match="^timeout_s: "):
+        distributed.check_arguments("127.0.0.1:1234", 2, 1, timeout_s=0)
