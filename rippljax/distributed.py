@@ -17,6 +17,8 @@ import sys
 
 import jax
 
+from . import arguments as arg
+
 #: Seconds a process waits for the others to connect (and, at exit, to finish) before it fails.
 DEFAULT_TIMEOUT_S = 300
 
@@ -40,6 +42,8 @@ def check_arguments(coordinator_address, num_processes, process_id, timeout_s=DE
         raise ValueError(f"timeout_s: must be an integer number of seconds >= 1, got {timeout_s!r}")
 
 
+@arg.accepts("rippljax.distributed.start", coordinator_address=arg.Text(), num_processes=arg.Whole(1),
+             process_id=arg.Whole(0), timeout_s=arg.Whole(1))
 def start(coordinator_address: str, num_processes: int, process_id: int, *,
           timeout_s: int = DEFAULT_TIMEOUT_S) -> None:
     """Join this process to a group of ``num_processes`` that run one batch together.

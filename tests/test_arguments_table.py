@@ -23,6 +23,7 @@ from hypothesis import strategies as st
 import fitting.measurements
 import rippljax as rj
 import rippljax.afm  # noqa: F401 - imported so that its rows are declared
+import rippljax.distributed  # noqa: F401
 from rippljax import arguments as arg
 from rippljax.afm import Topography
 
@@ -38,6 +39,7 @@ NOT_FUNCTIONS = {
 #: readers and the measurement of an image, the series readers. A namespace's new door is one entry here.
 DOORS = {
     "rippljax.afm": ("read_topography", "read_gwy", "read_npy", "read_text", "measure_image"),
+    "rippljax.distributed": ("start",),
     "fitting.measurements": ("read_series", "parse_series", "series_from_arrays", "write_series"),
 }
 
