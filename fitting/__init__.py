@@ -5,23 +5,25 @@
     result = fitting.fit(series, fix={"k_N_m": 2.0})
     result.to_json()
 
-Predictions come from the simulator's master curves (``rippljax.master_curves``);
-``simulate_series`` runs a whole series through the simulator itself (one vmap).
-With a viscoplastic τ (``fit(series, tau=5.0)`` or ``tau="free"``) the fit goes
-through the simulator (``fit_viscoplastic``): τ adds the group vτ/σ.
-``fit_profile_data`` fits the simulator itself to phase-free statistics of
-measured lines (``rippljax fit-profile``; ``rippljax.afm`` computes the
-statistics). Optimisers, uncertainty, identifiability and the convergence test
-live here, one rule for both fits. ``plot_fit`` draws a fit in the manner of
-the paper's figure 5. See docs/sections/fitting.md.
+Every fit is a residual problem on one driver (:mod:`fitting.driver`): the master-curve fit of a
+series (:mod:`fitting.problem`, :mod:`fitting.master_fit`; predictions from
+``rippljax.master_curves``), the fit through the simulator with a viscoplastic τ
+(``fit(series, tau=5.0)`` or ``tau="free"``: :mod:`fitting.viscoplastic`) and the simulator
+fitted to phase-free statistics of measured lines (``fit_profile_data``, ``rippljax
+fit-profile``; ``rippljax.afm`` computes the statistics). One module does uncertainty,
+identifiability and the convergence test (:mod:`fitting.uncertainty`); one :class:`FitResult`
+reports every fit. ``simulate_series`` runs a whole series through the simulator itself (one
+vmap); ``plot_fit`` draws a fit in the manner of the paper's figure 5. See
+docs/sections/fitting.md.
 """
 
-from .fit_series import FitResult, fit
+from .driver import METHODS, adam, central_difference, lbfgs, optimistix_lm, solve, solve_host
+from .fit_series import fit
 from .measurements import COLUMNS, REQUIRED, MeasurementError, Series, parse_series, read_series, series_from_arrays, write_series
 from .models import LoadSeries, OneLoad, model_for
 from .plot import plot_fit
-from .optimisers import METHODS, adam, lbfgs, levenberg_marquardt, levenberg_marquardt_host, optimistix_lm
-from .profile import ProfileData, ProfileFit, fit_profile_data
+from .profile import ProfileData, fit_profile_data
+from .result import FitResult
 from .simulator import simulate_series, simulator_check
 from .viscoplastic import fit_viscoplastic
 
@@ -33,16 +35,14 @@ __all__ = [
     "MeasurementError",
     "OneLoad",
     "ProfileData",
-    "ProfileFit",
     "REQUIRED",
     "Series",
     "adam",
+    "central_difference",
     "fit",
     "fit_profile_data",
     "fit_viscoplastic",
     "lbfgs",
-    "levenberg_marquardt",
-    "levenberg_marquardt_host",
     "model_for",
     "optimistix_lm",
     "parse_series",
@@ -51,5 +51,7 @@ __all__ = [
     "series_from_arrays",
     "simulate_series",
     "simulator_check",
+    "solve",
+    "solve_host",
     "write_series",
 ]

@@ -1,12 +1,18 @@
 """``fit``: a measured series in, fitted parameters with errors and an identifiability report out.
 
-The entry point of the fitting layer: without τ the series is fitted through the
-master curves (:mod:`fitting.master_fit`), with a viscoplastic τ through the
-simulator (:mod:`fitting.viscoplastic`); both return a :class:`FitResult`.
+The entry point of the fitting layer: without τ the series is fitted through the master curves
+(:mod:`fitting.master_fit`), with a viscoplastic τ through the simulator
+(:mod:`fitting.viscoplastic`); both return a :class:`FitResult`. Every argument is checked here,
+before any computation, and a bad one is a ValueError naming the parameter.
 """
 
 from __future__ import annotations
 
+import numpy as np
+
+from rippljax.master import MasterCurves
+
+from .driver import check_method
 from .master_fit import fit_master
 from .measurements import Series
 from .result import FitResult
@@ -15,12 +21,41 @@ from .viscoplastic import fit_viscoplastic
 __all__ = ["FitResult", "fit"]
 
 
+def _check_flag(name, value):
+    if not isinstance(value, (bool, np.bool_)):
+        raise ValueError(f"{name}: expected True or False, got {value!r}")
+
+
+def check_arguments(series, pileup, offset, method, n_starts, progress, curves, tau) -> None:
+    """ValueError naming the parameter for each argument of :func:`fit` that cannot be fitted with."""
+    if not isinstance(series, Series):
+        raise ValueError(f"series: expected a fitting.Series (fitting.read_series), got {type(series).__name__}")
+    if pileup not in ("1d", "3d"):
+        raise ValueError(f"pileup: expected 1d or 3d, got {pileup!r}")
+    _check_flag("offset", offset)
+    _check_flag("progress", progress)
+    check_method(method)
+    if n_starts is not None and (isinstance(n_starts, (bool, np.bool_)) or not isinstance(n_starts, (int, np.integer))
+                                 or n_starts < 1):
+        raise ValueError(f"n_starts: must be an integer >= 1, got {n_starts!r}")
+    if curves is not None and not isinstance(curves, MasterCurves):
+        raise ValueError(f"curves: expected rippljax.MasterCurves, got {type(curves).__name__}")
+    if tau is not None and method != "lm":
+        raise ValueError(f"method: a fit with tau runs the driver's host Levenberg-Marquardt through the simulator "
+                         f"(method 'lm'); got {method!r}")
+    if tau is not None and curves is not None:
+        raise ValueError("curves: a fit with tau goes through the simulator, not master curves")
+    if int(np.sum(series.rippled)) < 1:
+        raise ValueError("series: no rippled row to fit (every row is below the onset)")
+
+
 def fit(series: Series, *, pileup="1d", fix=None, offset=False, method="lm", n_starts=None,
         progress=False, curves=None, tau=None) -> FitResult:
     """Fit a series (see the module docstring and docs/sections/fitting.md).
 
     fix: {name: value} in the parameters' units (short names k, N0, sigma, ... accepted).
-    method: "lm" (Levenberg-Marquardt, default), "optimistix", "adam" or "lbfgs".
+    method: "lm" (Levenberg-Marquardt, optimistix's; "optimistix" is its other name), "adam" or
+    "lbfgs" (optax's), all on the same residual problem.
     n_starts: starting points (default 12; with τ, the τ starts: default 3).
     tau: None for the paper's constant rate (the master curves); a viscoplastic τ in
     seconds, held fixed, or "free" to fit it: then the series goes through the
@@ -28,10 +63,8 @@ def fit(series: Series, *, pileup="1d", fix=None, offset=False, method="lm", n_s
     Runs in float64 (``jax.enable_x64`` inside, the global setting is left alone),
     so the exact N0/k symmetry shows as a singular value at rounding level.
     """
+    check_arguments(series, pileup, offset, method, n_starts, progress, curves, tau)
     if tau is not None:
-        if method != "lm":
-            raise ValueError(f"--method: a fit with --tau runs its own Levenberg-Marquardt through the simulator; "
-                             f"got --method {method}")
         return fit_viscoplastic(series, tau=tau, pileup=pileup, fix=fix, offset=offset,
                                 n_starts=3 if n_starts is None else n_starts, progress=progress)
     return fit_master(series, pileup=pileup, fix=fix, offset=offset, method=method,

@@ -1,15 +1,12 @@
-"""The master-curve fit of a series: multi-start optimisation over λ/σ = f(Γ), A·v/(Nσ) = g(Γ).
+"""The master-curve fit of a series: the residual problem of :mod:`fitting.problem` on the driver.
 
-Multi-start: the starting points put the median-velocity rippled row at a
-spread of Γ over the master curves' range (uniform in the spline variable) and
-read σ, N (and k, when F_L,max is measured) off that row; every start is
-optimised at once (``vmap``), the lowest χ² wins. This avoids the wrong basin
-near the critical Γ, where λ(Γ) turns.
+λ/σ = f(Γ), A·v/(Nσ) = g(Γ) (and F_L,max/(kσ) = p(Γ)) through the shipped master curves; every start
+(:func:`fitting.problem.starting_points`) is optimised at once (``vmap``) by :func:`fitting.driver.solve`,
+the lowest χ² wins. Errors, identifiability and the derived onset by :mod:`fitting.uncertainty`.
 """
 
 from __future__ import annotations
 
-import math
 import time
 
 import jax
@@ -18,112 +15,40 @@ import numpy as np
 
 from rippljax.master import master_curves
 
+from .driver import convergence, solve
 from .measurements import Series
-from .models import canonical_fixes, canonical_name, model_for
-from .optimisers import METHODS, convergence, run_method
-from .problem import make_problem
+from .models import canonical_fixes, canonical_name, check_within_bounds, model_for
+from .problem import make_problem, starting_points
 from .result import FitResult
-from .uncertainty import CONVERGED_CHI2_DECREASE, analyse, correlation, derived
+from .uncertainty import analyse, convergence_record, correlation, derived, parameter_report
 
 
 def fit_master(series: Series, *, pileup="1d", fix=None, offset=False, method="lm", n_starts=12, progress=False,
                curves=None) -> FitResult:
     """Fit ``series`` through the master curves of ``pileup`` (arguments as :func:`fitting.fit`), in float64."""
     with jax.enable_x64(True):
-        return _fit(series, pileup, fix, offset, method, n_starts, progress, curves)
+        curves = master_curves(pileup) if curves is None else curves
+        model = model_for(series, offset=offset)
+        fixed = canonical_fixes(fix, lambda n: canonical_name(n, model))
+        bounds = model.bounds(series)
+        check_within_bounds(fixed, bounds)
+        problem = make_problem(series, model, curves, fixed, bounds)
+        z0 = jax.vmap(problem.z_of_logp)(starting_points(problem, series, curves, fixed, n_starts))
+        t0 = time.perf_counter()
+        solution = solve(problem, z0, method, progress=progress)
+        wall = time.perf_counter() - t0
+        return _result(problem, series, pileup, fixed, solution, wall)
 
 
-def _initial_logp(problem, series: Series, curves, fixed, n_starts):
-    """Starting points (starts × free) in ln p, from the median-velocity rippled row."""
-    rows = np.flatnonzero(series.rippled)
-    r = rows[np.argsort(series.v_um_s[rows])[len(rows) // 2]]
-    lam, v, F = series.wavelength_nm[r], series.v_um_s[r], series.F_N_nN[r]
-    u_lo = float(curves._u(curves.Gamma_c + 0.01))
-    u_hi = float(curves._u(curves.Gamma_max))
-    Gammas = np.asarray(curves.Gamma_s * -np.expm1(-np.linspace(u_lo, u_hi, n_starts + 2)[1:-1]))
-    f = np.asarray(curves.wavelength_over_sigma(Gammas))
-    g = np.asarray(curves.amplitude_v_over_N_sigma(Gammas))
-    p_force = np.asarray(curves.lateral_force_max_over_k_sigma(Gammas))
-    load = F - (fixed.get("F_0_nN", 0.3 * series.F_N_nN.min()) if "F_0_nN" in problem.model.names else 0.0)
-    starts = []
-    for G0, f0, g0, p0 in zip(Gammas, f, g, p_force):
-        sigma = fixed.get("sigma_nm", lam / f0)
-        k = fixed.get("k_N_m")
-        N0 = fixed.get("N0_J_s", fixed.get("u_F_J_s_per_nN", np.nan) * load)
-        if k is None:
-            if np.isfinite(N0):
-                k = N0 * 1e15 / (G0 * sigma * v)
-            elif series.has_force[r]:
-                k = series.lateral_force_max_nN[r] / (sigma * p0)
-            else:
-                k = 1.0
-        if not np.isfinite(N0):
-            N0 = G0 * k * sigma * v * 1e-15
-        N = series.amplitude_nm[r] * v * 1e3 / (sigma * g0) if series.has_amplitude[r] else 100.0
-        guess = {"N_nm_s": N, "N0_J_s": N0, "k_N_m": k, "sigma_nm": sigma, "n_F_nm_s_per_nN": N / load,
-                 "u_F_J_s_per_nN": N0 / load, "F_0_nN": 0.3 * series.F_N_nN.min()}
-        starts.append([math.log(guess[n]) for n in problem.free])
-    logp = np.clip(np.asarray(starts), np.asarray(problem.log_lo) + 1e-6, np.asarray(problem.log_hi) - 1e-6)
-    return jnp.asarray(logp)
-
-
-def _fit(series, pileup, fix, offset, method, n_starts, progress, curves):
-    if pileup not in ("1d", "3d"):
-        raise ValueError(f"--pileup: expected 1d or 3d, got {pileup!r}")
-    if method not in METHODS:
-        raise ValueError(f"--method: expected one of {', '.join(METHODS)}, got {method!r}")
-    if isinstance(n_starts, bool) or not isinstance(n_starts, (int, np.integer)) or n_starts < 1:
-        raise ValueError(f"--starts: must be an integer >= 1, got {n_starts!r}")
-    curves = master_curves(pileup) if curves is None else curves
-    model = model_for(series, offset=offset)
-    fixed = canonical_fixes(fix, lambda n: canonical_name(n, model))
-    bounds = model.bounds(series)
-    for n, v in fixed.items():
-        lo, hi = bounds[n]
-        if not (lo <= v <= hi):
-            raise ValueError(f"--fix: {n} = {v:g} is outside its range [{lo:g}, {hi:g}]")
-    problem = make_problem(series, model, curves, fixed, bounds)
-    logp0 = _initial_logp(problem, series, curves, fixed, n_starts)
-    z0 = jax.vmap(problem.z_of_logp)(logp0)
-    t0 = time.perf_counter()
-    result = run_method(method, problem, z0, progress=progress)
-    wall = time.perf_counter() - t0
-    chi2 = np.where(np.isfinite(result.chi2), result.chi2, np.inf)
-    best = int(np.argmin(chi2))
-    logp = problem.logp_of_z(jnp.asarray(result.z[best]))
-    check = convergence(problem, result.z)
-
-    # errors and χ² from the data residuals alone: the onset is an inequality the result respects (or the
-    # onset report says where not), not a measurement; its penalty is ~0 at a consistent optimum
-    analysis = analyse(lambda x: problem.data_residuals(x)[0], logp)
-    n_data = series.n_data
-    r = np.asarray(problem.data_residuals(logp)[0])
-    chi2_best = float(np.sum(r**2))
-    penalty_chi2 = float(np.sum(np.asarray(problem.residuals(logp))[r.size:] ** 2))
-    dof = n_data - analysis.rank
-
-    params = {n: float(v) for n, v in problem.params(logp).items()}
-    values, errors, identifiable = {}, {}, {}
-    for n in model.names:
-        if n in fixed:
-            values[n], errors[n], identifiable[n] = fixed[n], 0.0, True
-            continue
-        j = problem.free.index(n)
-        ok = bool(analysis.identifiable[j])
-        identifiable[n] = ok
-        values[n] = params[n] if ok else None
-        errors[n] = params[n] * math.sqrt(max(analysis.covariance[j, j], 0.0)) if ok else None
-
-    def p_of(x):
-        return problem.params(x)
-
-    derived_q = {}
+def _derived(problem, series, logp, analysis):
+    """N0/k (or u_F/k) and the onset (v_c for one load, F_c at the median velocity for a load series)."""
+    model, Gc = problem.model, problem.curves.Gamma_c
+    p_of = problem.params
     a, b = model.ratio_pair
+    out, ok = {}, {}
     ratio_unit = "J/s per N/m (= m^2/s)" if model.kind == "one_load" else "J/s per nN per N/m (N0/k = value * (F_N - F_0))"
-    value, err, ok = derived(lambda x: p_of(x)[a] / p_of(x)[b], logp, analysis)
-    derived_q["N0_over_k"] = (value, err, ratio_unit)
-    identifiable["N0_over_k"] = ok
-    Gc = curves.Gamma_c
+    value, err, ok["N0_over_k"] = derived(lambda x: p_of(x)[a] / p_of(x)[b], logp, analysis)
+    out["N0_over_k"] = (value, err, ratio_unit)
     if model.kind == "load_series":
         v_ref = float(np.median(series.v_um_s))
 
@@ -132,18 +57,21 @@ def _fit(series, pileup, fix, offset, method, n_starts, progress, curves):
             F0 = p["F_0_nN"] if "F_0_nN" in p else 0.0
             return F0 + Gc * p["k_N_m"] * p["sigma_nm"] * v_ref * 1e-15 / p["u_F_J_s_per_nN"]
 
-        value, err, ok = derived(F_c, logp, analysis)
-        derived_q["F_c_nN"] = (value, err, f"nN (onset load at v = {v_ref:g} um/s)")
-        identifiable["F_c_nN"] = ok
+        value, err, ok["F_c_nN"] = derived(F_c, logp, analysis)
+        out["F_c_nN"] = (value, err, f"nN (onset load at v = {v_ref:g} um/s)")
     else:
         def v_c(x):
             p = p_of(x)
             return p["N0_J_s"] * 1e15 / (p["k_N_m"] * p["sigma_nm"] * Gc)
 
-        value, err, ok = derived(v_c, logp, analysis)
-        derived_q["v_c_um_s"] = (value, err, "um/s (onset velocity: ripples for v < v_c)")
-        identifiable["v_c_um_s"] = ok
+        value, err, ok["v_c_um_s"] = derived(v_c, logp, analysis)
+        out["v_c_um_s"] = (value, err, "um/s (onset velocity: ripples for v < v_c)")
+    return out, ok
 
+
+def _rows_and_onset(problem, series, logp, penalty_chi2):
+    """The model's value and regime at every row, and whether it respects the data's regimes."""
+    Gc = problem.curves.Gamma_c
     pred = problem.predict(logp)
     rows = {
         "F_N_nN": series.F_N_nN,
@@ -155,44 +83,36 @@ def _fit(series, pileup, fix, offset, method, n_starts, progress, curves):
         "amplitude_model_nm": np.asarray(pred.amplitude_nm),
         "lateral_force_max_model_nN": np.asarray(pred.lateral_force_max_nN),
     }
-    ident = analysis.identifiable
     mismatch = rows["rippled_model"] != series.rippled
-    onset = {
-        "Gamma_c": float(Gc),
-        "no_ripple_rows": int(np.sum(~series.rippled)),
-        "respected": bool(not mismatch.any()),
-        "penalty_chi2": penalty_chi2,
-        "mismatched_lines": [int(x) for x in series.lines[mismatch]],
-    }
+    onset = {"Gamma_c": float(Gc), "no_ripple_rows": int(np.sum(~series.rippled)), "respected": bool(not mismatch.any()),
+             "penalty_chi2": penalty_chi2, "mismatched_lines": [int(x) for x in series.lines[mismatch]]}
+    return rows, onset
+
+
+def _result(problem, series, pileup, fixed, solution, wall) -> FitResult:
+    """The best start's :class:`FitResult`: errors and χ² from the data residuals alone.
+
+    The onset is an inequality the result respects (or the onset report says where not), not a
+    measurement: its penalty is ~0 at a consistent optimum and is not counted as data.
+    """
+    chi2 = np.where(np.isfinite(solution.chi2), solution.chi2, np.inf)
+    best = int(np.argmin(chi2))
+    logp = problem.logp_of_z(jnp.asarray(solution.z[best]))
+    check = convergence(problem, solution.z)
+    analysis = analyse(lambda x: problem.data_residuals(x)[0], logp)
+    r = np.asarray(problem.data_residuals(logp)[0])
+    penalty_chi2 = float(np.sum(np.asarray(problem.residuals(logp))[r.size:] ** 2))
+    params = {n: float(v) for n, v in problem.params(logp).items()}
+    model = problem.model
+    values, errors, identifiable = parameter_report(model.names, fixed, problem.free, params, analysis)
+    derived_q, derived_ok = _derived(problem, series, logp, analysis)
+    identifiable.update(derived_ok)
+    rows, onset = _rows_and_onset(problem, series, logp, penalty_chi2)
     return FitResult(
-        model=model.kind,
-        pileup=pileup,
-        names=model.names,
-        values=values,
-        errors=errors,
-        fixed=fixed,
-        identifiable=identifiable,
-        derived=derived_q,
-        chi2=chi2_best,
-        dof=dof,
-        correlation=correlation(analysis.covariance, ident),
-        free=problem.free,
-        singular_values=analysis.singular_values,
-        optimiser={
-            "method": result.method,
-            "starts": int(len(result.chi2)),
-            "iterations": int(result.iterations[best]),
-            "wall_s": wall,
-            "starts_within_1_of_best": int(np.sum(chi2 <= chi2[best] + 1.0)),
-            "converged": bool(check.converged[best] and np.isfinite(chi2[best])),
-            "predicted_chi2_decrease": float(check.decrease[best]),
-            "starts_converged": int(np.sum(check.converged)),
-            "convergence_criterion": (f"a Gauss-Newton step from the result would lower chi2 by <= "
-                                      f"{CONVERGED_CHI2_DECREASE:g} (within 0.1 sigma of the local optimum)"),
-        },
-        rows=rows,
-        source=series.source,
-        raw_values=params,
-        logp=np.asarray(logp),
-        onset=onset,
-    )
+        names=model.names, values=values, errors=errors, fixed=fixed, identifiable=identifiable, derived=derived_q,
+        chi2=float(np.sum(r**2)), dof=series.n_data - analysis.rank, free=problem.free, raw_values=params,
+        head={"model": model.kind, "pileup": pileup, "source": series.source},
+        correlation=correlation(analysis.covariance, analysis.identifiable), singular_values=analysis.singular_values,
+        optimiser=convergence_record(solution.method, chi2, best, solution.iterations, wall, check.converged,
+                                     check.decrease[best]),
+        rows=rows, logp=np.asarray(logp), onset=onset)

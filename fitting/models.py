@@ -16,6 +16,7 @@ from __future__ import annotations
 import math
 
 import jax.numpy as jnp
+import numpy as np
 
 #: Physical bounds of every parameter (generous: they only keep the optimiser in a sane box).
 BOUNDS = {
@@ -36,7 +37,7 @@ UNITS = {
     "u_F_J_s_per_nN": "J/s per nN",
     "F_0_nN": "nN",
 }
-#: --fix accepts these short names as well
+#: ``fix`` accepts these short names as well
 ALIASES = {"N": "N_nm_s", "N0": "N0_J_s", "k": "k_N_m", "sigma": "sigma_nm", "n_F": "n_F_nm_s_per_nN",
            "u_F": "u_F_J_s_per_nN", "F_0": "F_0_nN"}
 
@@ -94,7 +95,7 @@ def model_for(series, offset: bool = False):
     """:class:`OneLoad` if every row has the same load, else :class:`LoadSeries`."""
     if series.one_load:
         if offset:
-            raise ValueError("--offset-load: a series at one load has no load law to offset")
+            raise ValueError("offset: a series at one load has no load law to offset")
         return OneLoad()
     return LoadSeries(offset=offset)
 
@@ -103,32 +104,46 @@ def canonical_name(name: str, model) -> str:
     """The parameter's full name (``k`` → ``k_N_m``); ValueError if the model has no such parameter."""
     full = ALIASES.get(name, name)
     if full not in model.names:
-        raise ValueError(f"--fix: unknown parameter {name!r} for a {model.kind.replace('_', ' ')} "
+        raise ValueError(f"fix: unknown parameter {name!r} for a {model.kind.replace('_', ' ')} "
                          f"(expected one of {', '.join(model.names)})")
     return full
 
 
-def log_bounds(bounds: dict) -> dict:
-    return {n: (math.log(lo), math.log(hi)) for n, (lo, hi) in bounds.items()}
+def check_within_bounds(fixed: dict, bounds: dict) -> None:
+    """ValueError naming ``fix`` for a fixed value outside its parameter's range."""
+    for n, value in fixed.items():
+        lo, hi = bounds[n]
+        if not (lo <= value <= hi):
+            raise ValueError(f"fix: {n} = {value:g} is outside its range [{lo:g}, {hi:g}]")
 
 
 def canonical_fixes(fix, canonical) -> dict:
-    """``--fix`` values {full name: float} from a dict or (name, value) pairs; ``canonical`` maps a name to its
+    """``fix`` values {full name: float} from a dict or (name, value) pairs; ``canonical`` maps a name to its
     full name (ValueError for an unknown one).
 
     A parameter fixed twice, under the same or another spelling (``k=2`` and ``k_N_m=3``), is a ValueError
     naming both, even when the values agree: one of them would be silently ignored.
     """
+    if fix is not None and not isinstance(fix, (dict, list, tuple)):
+        raise ValueError(f"fix: expected a dict of name -> value or (name, value) pairs, got {type(fix).__name__}")
     items = fix.items() if isinstance(fix, dict) else (fix or ())
+    items = list(items)
+    for item in items:
+        if isinstance(fix, (list, tuple)) and not (isinstance(item, (list, tuple)) and len(item) == 2):
+            raise ValueError(f"fix: expected (name, value) pairs, got {item!r}")
     out, given = {}, {}
     for name, value in items:
         full = canonical(str(name))
         try:
+            if isinstance(value, (bool, np.bool_)):
+                raise TypeError
             number = float(value)
         except (TypeError, ValueError):
-            raise ValueError(f"--fix: {name}: expected a number, got {value!r}") from None
+            raise ValueError(f"fix: {name}: expected a number, got {value!r}") from None
+        if not math.isfinite(number) or number <= 0:
+            raise ValueError(f"fix: {full} must be a positive finite number, got {value!r}")
         if full in out:
-            raise ValueError(f"--fix: {full} given twice: {given[full]} and {name}={number:g} "
+            raise ValueError(f"fix: {full} given twice: {given[full]} and {name}={number:g} "
                              "(fix each parameter once)")
         out[full], given[full] = number, f"{name}={number:g}"
     return out

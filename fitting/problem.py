@@ -1,4 +1,5 @@
-"""The least-squares problem of a series: whitened residuals of λ, A and F_L,max, and the onset penalty.
+"""The master-curve residual problem of a series: whitened residuals of λ, A and F_L,max, the onset
+penalty of every row (censored rows included), and its starting points.
 
 Predictions come from the master curves (``rippljax.master_curves``): each row's
 Γ = N0/(kσv) gives λ = σ·f(Γ), A = (Nσ/v)·g(Γ), F_L,max = kσ·p(Γ). Residuals are
@@ -13,10 +14,19 @@ about 2 error bars, and the penalty's pull at the onset itself outweighs
 several error bars of any data, so a fit that can keep a row on its side does
 (it then sits about 0.1 % inside). The penalties are ≈ 0 wherever the data and
 the model agree on the regime away from the onset, and are not counted as data
-in χ²/dof or in the errors (:mod:`fitting.fit_series`).
+in χ²/dof or in the errors (:mod:`fitting.master_fit`).
+
+Parameters live in log space, bounded (:data:`fitting.models.BOUNDS`), free or fixed; the optimisers
+of :mod:`fitting.driver` see the unconstrained z with ln p = ln lo + (ln hi − ln lo)·sigmoid(z).
+
+Starts (:func:`starting_points`): the median-velocity rippled row is put at a spread of Γ over the
+master curves' range (uniform in the spline variable) and σ, N (and k, when F_L,max is measured)
+are read off that row; this avoids the wrong basin near the critical Γ, where λ(Γ) turns.
 """
 
 from __future__ import annotations
+
+import math
 
 import equinox as eqx
 import jax
@@ -117,12 +127,9 @@ def make_problem(series, model, curves: MasterCurves, fixed: dict, bounds: dict)
     err = np.where(mask, err, 1.0)
     free = tuple(n for n in model.names if n not in fixed)
     if not free:
-        raise ValueError("--fix: every parameter is fixed; nothing left to fit")
+        raise ValueError("fix: every parameter is fixed; nothing left to fit")
     lo = np.array([np.log(bounds[n][0]) for n in free])
     hi = np.array([np.log(bounds[n][1]) for n in free])
-    for n, value in fixed.items():
-        if not np.isfinite(value) or value <= 0:
-            raise ValueError(f"--fix: {n} must be a positive number, got {value}")
     return Problem(
         curves=curves,
         F_N_nN=jnp.asarray(series.F_N_nN),
@@ -138,3 +145,38 @@ def make_problem(series, model, curves: MasterCurves, fixed: dict, bounds: dict)
         free=free,
         model=model,
     )
+
+
+def starting_points(problem: Problem, series, curves: MasterCurves, fixed: dict, n_starts: int):
+    """Starting points (starts × free) in ln p, from the median-velocity rippled row (module docstring)."""
+    rows = np.flatnonzero(series.rippled)
+    r = rows[np.argsort(series.v_um_s[rows])[len(rows) // 2]]
+    lam, v = series.wavelength_nm[r], series.v_um_s[r]
+    u_lo = float(curves._u(curves.Gamma_c + 0.01))
+    u_hi = float(curves._u(curves.Gamma_max))
+    Gammas = np.asarray(curves.Gamma_s * -np.expm1(-np.linspace(u_lo, u_hi, n_starts + 2)[1:-1]))
+    f = np.asarray(curves.wavelength_over_sigma(Gammas))
+    g = np.asarray(curves.amplitude_v_over_N_sigma(Gammas))
+    p_force = np.asarray(curves.lateral_force_max_over_k_sigma(Gammas))
+    offset = "F_0_nN" in problem.model.names
+    load = series.F_N_nN[r] - (fixed.get("F_0_nN", 0.3 * series.F_N_nN.min()) if offset else 0.0)
+    starts = []
+    for G0, f0, g0, p0 in zip(Gammas, f, g, p_force):
+        sigma = fixed.get("sigma_nm", lam / f0)
+        k = fixed.get("k_N_m")
+        N0 = fixed.get("N0_J_s", fixed.get("u_F_J_s_per_nN", np.nan) * load)
+        if k is None:
+            if np.isfinite(N0):
+                k = N0 * 1e15 / (G0 * sigma * v)
+            elif series.has_force[r]:
+                k = series.lateral_force_max_nN[r] / (sigma * p0)
+            else:
+                k = 1.0
+        if not np.isfinite(N0):
+            N0 = G0 * k * sigma * v * 1e-15
+        N = series.amplitude_nm[r] * v * 1e3 / (sigma * g0) if series.has_amplitude[r] else 100.0
+        guess = {"N_nm_s": N, "N0_J_s": N0, "k_N_m": k, "sigma_nm": sigma, "n_F_nm_s_per_nN": N / load,
+                 "u_F_J_s_per_nN": N0 / load, "F_0_nN": 0.3 * series.F_N_nN.min()}
+        starts.append([math.log(guess[n]) for n in problem.free])
+    logp = np.clip(np.asarray(starts), np.asarray(problem.log_lo) + 1e-6, np.asarray(problem.log_hi) - 1e-6)
+    return jnp.asarray(logp)

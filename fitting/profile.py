@@ -20,10 +20,9 @@ this module knows nothing of files or images. Why this design
   distribution (:func:`noisy_cdf`), so the loss is smooth in the parameters.
 - **Start from the measurement.** λ and A inverted through the master curves;
   all starts are simulated at once (``vmap``) and the lowest χ² wins.
-- **Refine** with this package's Levenberg-Marquardt
-  (:func:`fitting.optimisers.levenberg_marquardt_host`, the damped step of
-  ``rippljax fit``) in ln p of the free parameters, on a central
-  finite-difference Jacobian (:func:`fitting.optimisers.central_difference`,
+- **Refine** with the driver's host Levenberg-Marquardt
+  (:func:`fitting.driver.solve_host`) in ln p of the free parameters, on a central
+  finite-difference Jacobian (:func:`fitting.driver.central_difference`,
   every stencil point in one ``vmap``); each fit reports how far the Jacobian
   moves when the step is halved (``jacobian_check``) and whether it converged
   (the Gauss-Newton test of :mod:`fitting.uncertainty`).
@@ -53,14 +52,15 @@ from rippljax.batch import run_lines
 from rippljax.model import groups
 from rippljax.solvers.field import grid_origin, grid_spacing
 
+from .driver import central_difference, solve_host
 from .models import canonical_fixes
-from .optimisers import central_difference, levenberg_marquardt_host
+from .result import FitResult
 from .uncertainty import (CONVERGED_CHI2_DECREASE, RTOL_FINITE_DIFFERENCE, Analysis, analyse_jacobian,
-                          derived_from_gradient, sandwich_covariance)
+                          derived_from_gradient, parameter_report, sandwich_covariance)
 
 #: probabilities whose pooled measured quantiles are the heights at which the distributions are compared
 QUANTILES = tuple(np.round(np.linspace(0.02, 0.98, 25), 4))
-#: names --fix accepts (short forms as in ``rippljax fit``)
+#: names ``fix`` accepts (short forms as in ``rippljax fit``)
 PARAMETERS = ("N_nm_s", "N0_J_s", "k_N_m", "sigma_nm")
 ALIASES = {"N": "N_nm_s", "N0": "N0_J_s", "k": "k_N_m", "sigma": "sigma_nm"}
 UNITS = {"N_nm_s": "nm/s", "N0_J_s": "J/s", "k_N_m": "N/m", "sigma_nm": "nm"}
@@ -76,10 +76,10 @@ RATIO_UNIT = "J/s per N/m (= m^2/s)"
 
 
 def canonical(name: str) -> str:
-    """Full parameter name (``k`` → ``k_N_m``); ValueError naming --fix for an unknown one."""
+    """Full parameter name (``k`` → ``k_N_m``); ValueError naming ``fix`` for an unknown one."""
     full = ALIASES.get(name.strip(), name.strip())
     if full not in PARAMETERS:
-        raise ValueError(f"--fix: unknown parameter {name!r} (expected one of "
+        raise ValueError(f"fix: unknown parameter {name!r} (expected one of "
                          f"{', '.join(f'{s} ({f})' for s, f in ALIASES.items())})")
     return full
 
@@ -226,69 +226,26 @@ class Model:
         return np.asarray(sim.x_nm, float), np.asarray(sim.height_nm, float)
 
 
-@dataclasses.dataclass
-class ProfileFit:
-    values: dict
-    errors: dict
-    fixed: dict
-    identifiable: dict
-    derived: dict  # name -> (value, err, unit)
-    data: ProfileData
-    model_stats: np.ndarray
-    model_amplitude_nm: float
-    model_observables: dict
-    chi2: float
-    dof: int
-    iterations: int
-    start: dict
-    jacobian_check: dict
-    error_basis: str
-    v_um_s: float
-    pileup: str
-    source: str = ""
-    model: Model | None = None
-    free: tuple = ()
-    raw_values: dict = dataclasses.field(default_factory=dict)  # all four at the optimum (k at K_REFERENCE if unfixed)
-    converged: bool = True
-    convergence: dict = dataclasses.field(default_factory=dict)
-
-    def to_json(self) -> dict:
-        def num(x):
-            return None if x is None or not math.isfinite(float(x)) else float(x)
-
-        out = {"file": self.source, "v_um_s": self.v_um_s, "pileup": self.pileup}
-        for n in PARAMETERS:
-            out[n] = {"value": num(self.values[n]), "err": num(self.errors[n]), "fixed": n in self.fixed}
-        for n, (value, err, unit) in self.derived.items():
-            out[n] = {"value": num(value), "err": num(err), "unit": unit}
-        out["identifiable"] = dict(self.identifiable)
-        out["fixed"] = dict(self.fixed)
-        out["free"] = list(self.free)
-        d = self.data
-        out["measured"] = {
-            "wavelength_nm": d.wavelength_nm, "wavelength_err_nm": num(d.wavelength_err_nm),
-            "amplitude_nm": d.amplitude_nm, "n_lines_used": d.n_lines, "pixel_noise_nm": d.noise_nm,
-            "line_length_nm": d.line_length_nm, "pixel_nm": d.pixel_nm,
-        }
+def _profile_extra(data: ProfileData, model_stats, model_observables, start, jacobian_check, error_basis) -> dict:
+    """The JSON keys only a profile fit writes: the measurement, the model at the optimum, how it was fitted."""
+    d = data
+    return {
+        "measured": {"wavelength_nm": d.wavelength_nm, "wavelength_err_nm": d.wavelength_err_nm,
+                     "amplitude_nm": d.amplitude_nm, "n_lines_used": d.n_lines, "pixel_noise_nm": d.noise_nm,
+                     "line_length_nm": d.line_length_nm, "pixel_nm": d.pixel_nm},
         # the model's λ and A at the optimum, as rj.simulate and every command give them for that scene
-        out["model"] = {k: num(v) for k, v in self.model_observables.items()}
-        out["height_distribution"] = {"height_nm": [float(x) for x in d.levels_nm],
-                                      "cdf_measured": [float(x) for x in d.mean[1:]],
-                                      "cdf_model": [float(x) for x in self.model_stats[1:]],
-                                      "window_nm": [float(x) for x in d.window_nm]}
-        out["chi2"], out["dof"] = num(self.chi2), int(self.dof)
-        out["iterations"] = int(self.iterations)
-        out["start"] = self.start
-        out["jacobian"] = f"central finite differences in ln p, step {FD_STEP:g}"
-        out["jacobian_check"] = self.jacobian_check
-        out["error_basis"] = self.error_basis
-        out["converged"] = bool(self.converged)
-        out["convergence"] = dict(self.convergence)
-        out["method"] = ("simulator fit (rippljax.simulate, SmoothTracker) to the lines' mean wavelength and "
-                         f"height distribution (CDF at the pooled {QUANTILES[0]:g}..{QUANTILES[-1]:g} quantiles, "
-                         f"{len(QUANTILES)} levels) over whole periods of the levelled steady part, pixel noise "
-                         "added to the model; Levenberg-Marquardt in ln p")
-        return out
+        "model": dict(model_observables),
+        "height_distribution": {"height_nm": list(d.levels_nm), "cdf_measured": list(d.mean[1:]),
+                                "cdf_model": list(model_stats[1:]), "window_nm": list(d.window_nm)},
+        "start": start,
+        "jacobian": f"central finite differences in ln p, step {FD_STEP:g}",
+        "jacobian_check": jacobian_check,
+        "error_basis": error_basis,
+        "method": ("simulator fit (rippljax.simulate, SmoothTracker) to the lines' mean wavelength and "
+                   f"height distribution (CDF at the pooled {QUANTILES[0]:g}..{QUANTILES[-1]:g} quantiles, "
+                   f"{len(QUANTILES)} levels) over whole periods of the levelled steady part, pixel noise "
+                   "added to the model; Levenberg-Marquardt in ln p"),
+    }
 
 
 def _free_and_full(fixed: dict):
@@ -358,39 +315,31 @@ def _starts(data: ProfileData, fixed: dict, v: float, curves, n_spread: int = 9)
     return cands
 
 
-def fit_profile_data(data: ProfileData, *, v_um_s: float, fix: dict | None = None, pileup: str = "1d",
-                     max_iter: int = 15, solver=None, source: str = "") -> ProfileFit:
-    """Fit the simulator to the statistics ``data`` of measured lines at scan velocity ``v_um_s`` (µm/s).
-
-    ``fix``: {name: value} in the parameters' units (short names k, N0, sigma, N accepted). Runs in
-    float64 (``jax.enable_x64`` inside; the global setting is left alone), so the FD Jacobian is clear
-    of rounding. ValueError (naming the parameter) for bad input.
-    """
-    with jax.enable_x64(True):
-        return _fit(data, v_um_s, fix, pileup, max_iter, solver, source)
-
-
-def _fit(data, v_um_s, fix, pileup, max_iter, solver, source):
-    fixed = canonical_fixes(fix, canonical)
-    for n, x in fixed.items():
-        if not (math.isfinite(x) and x > 0):
-            raise ValueError(f"--fix: {n} must be a positive finite number, got {x}")
+def _check_arguments(data, v_um_s, pileup, max_iter, source) -> float:
+    """ValueError naming the parameter for each argument :func:`fit_profile_data` cannot fit with; v (µm/s)."""
+    if not isinstance(data, ProfileData):
+        raise ValueError(f"data: expected a fitting.profile.ProfileData (rippljax.afm computes it), got "
+                         f"{type(data).__name__}")
+    if isinstance(v_um_s, (bool, np.bool_)) or not isinstance(v_um_s, (int, float, np.integer, np.floating)):
+        raise ValueError(f"v_um_s: the scan velocity must be a number of µm/s, got {v_um_s!r}")
     v = float(v_um_s)
     if not (math.isfinite(v) and v > 0):
-        raise ValueError(f"--v: the scan velocity must be a positive number of µm/s, got {v_um_s}")
+        raise ValueError(f"v_um_s: the scan velocity must be a positive number of µm/s, got {v_um_s}")
+    if pileup not in ("1d", "3d"):
+        raise ValueError(f"pileup: expected 1d or 3d, got {pileup!r}")
+    if isinstance(max_iter, (bool, np.bool_)) or not isinstance(max_iter, (int, np.integer)) or max_iter < 0:
+        raise ValueError(f"max_iter: must be an integer >= 0, got {max_iter!r}")
+    if not isinstance(source, str):
+        raise ValueError(f"source: expected the name of the measured file (a str), got {type(source).__name__}")
     if data.n_lines < 1:
-        raise ValueError(f"{source or 'profile'}: no rippled lines to fit")
-    curves = rj.master_curves(pileup)
-    free, ratio_only, full = _free_and_full(fixed)
-    cands = _starts(data, fixed, v, curves)
-    if not cands:
-        raise ValueError(f"{source}: no start: lambda = {data.wavelength_nm:g} nm is outside the master curves")
-    model = Model(data, v, pileup, sigma_min_nm=min(c["sigma_nm"] for c in cands), solver=solver,
-                  batch=2 * len(free) + 1)
+        raise ValueError(f"data: {source or 'profile'}: no rippled lines to fit")
+    return v
 
-    # weights: the statistics' scatter over lines (floored), or fixed scales for one line
+
+def _weights(data: ProfileData):
+    """1/error of each mean statistic (the scatter over lines, floored; fixed scales for one line), and the
+    sentence saying how the errors are propagated."""
     n = data.n_lines
-    dbar = data.mean
     if n > 1:
         var = data.stats.var(axis=0, ddof=1) / n
         basis = (f"linearised propagation of the covariance of the per-line statistics over {n} lines "
@@ -402,94 +351,126 @@ def _fit(data, v_um_s, fix, pileup, max_iter, solver, source):
         var = np.concatenate([[lam_err**2], p_ * (1 - p_) / max(n_px, 1.0)])
         basis = "one line: (J^T W J)^-1 scaled by chi2/dof (no scatter over lines to propagate)"
     floor = np.concatenate([[(1e-4 * data.wavelength_nm) ** 2], np.full(len(QUANTILES), 1e-3**2)])
-    var = np.maximum(var, floor)
-    w = 1.0 / np.sqrt(var)
+    return 1.0 / np.sqrt(np.maximum(var, floor)), basis
 
-    def chi2_of(S):
-        r = (S - dbar) * w
+
+class _Problem:
+    """The host residual problem: whitened (model − measured) mean statistics in ln q of the free
+    parameters, the Jacobian by central differences (every stencil point in one batch)."""
+
+    def __init__(self, model: Model, full, dbar, w):
+        self.model, self.full, self.dbar, self.w = model, full, dbar, w
+
+    def batch(self, X):
+        return self.model.stats(self.full(X))
+
+    def chi2_of(self, S):
+        r = (S - self.dbar) * self.w
         return float(np.sum(r**2)) if np.all(np.isfinite(r)) else math.inf
 
-    # pick the best start (all simulated at once)
+    def evaluate(self, logq):
+        """(r, J, (statistics, hard A, raw J)) at ln q = ``logq``: the driver's host-problem interface."""
+        if logq.size == 0:
+            S, amp = (x[0] for x in self.batch(np.zeros((1, 0))))
+            J = np.zeros((len(self.dbar), 0))
+        else:
+            S, amp, J = central_difference(self.batch, logq, FD_STEP)
+        return (S - self.dbar) * self.w, J * self.w[:, None], (S, amp, J)
+
+
+def _best_start(problem: _Problem, cands, free):
+    """The candidate with the lowest χ² (all simulated at once): its ln q and the start record."""
     logq_c = np.array([[math.log(c[nm]) for nm in free] for c in cands]).reshape(len(cands), len(free))
-    S_c, _ = model.stats(full(logq_c))
-    chi_c = [chi2_of(s) for s in S_c]
+    S_c, _ = problem.batch(logq_c)
+    chi_c = [problem.chi2_of(s) for s in S_c]
     best = int(np.argmin(chi_c))
     start = {k_: float(x) for k_, x in cands[best].items()}
     start["chi2"] = chi_c[best]
     start["candidates"] = len(cands)
+    return logq_c[best], start
 
-    def batch(X):
-        return model.stats(full(X))
 
-    def evaluate(logq):
-        if logq.size == 0:
-            S, amp = (x[0] for x in batch(np.zeros((1, 0))))
-            J = np.zeros((len(dbar), 0))
-        else:
-            S, amp, J = central_difference(batch, logq, FD_STEP)
-        return (S - dbar) * w, J * w[:, None], (S, amp, J)
+def _jacobian_check(problem: _Problem, logq, J) -> dict:
+    """How far the FD Jacobian moves when its step is halved (relative to each column's largest entry)."""
+    if not logq.size:
+        return {}
+    _, _, J2 = central_difference(problem.batch, logq, FD_STEP / 2)
+    scale = np.maximum(np.abs(J).max(axis=0), 1e-30)
+    return {"fd_step": FD_STEP, "max_relative_change_at_half_step": float(np.max(np.abs(J2 - J) / scale))}
 
-    lm = levenberg_marquardt_host(evaluate, logq_c[best], max_iter=max_iter)
-    logq, (S, amp, J), chi = lm.x, lm.aux, lm.chi2
-    if free:
-        # Jacobian check: halve the FD step
-        _, _, J2 = central_difference(batch, logq, FD_STEP / 2)
-        scale = np.maximum(np.abs(J).max(axis=0), 1e-30)
-        jac_check = {"fd_step": FD_STEP, "max_relative_change_at_half_step": float(np.max(np.abs(J2 - J) / scale))}
+
+def _analysis(data: ProfileData, Jw, w, chi, dof, n_free) -> Analysis:
+    """Null space and identifiability of the whitened FD Jacobian; the sandwich covariance over lines
+    (or, for one line, (JᵀWJ)⁻¹ scaled by χ²/dof)."""
+    if not n_free:
+        return Analysis(np.zeros((0, 0)), np.zeros(0), np.zeros((0, 0)), np.ones(0, bool), 0)
+    analysis = analyse_jacobian(Jw, RTOL_FINITE_DIFFERENCE)
+    if data.n_lines > 1:
+        cov = sandwich_covariance(analysis, Jw, w, np.cov(data.stats, rowvar=False, ddof=1), data.n_lines)
     else:
-        jac_check = {}
+        cov = analysis.covariance * (chi / max(dof, 1))
+    return analysis._replace(covariance=cov)
 
-    dof = len(dbar) - len(free)
-    Jw = J * w[:, None]
-    if free:
-        analysis = analyse_jacobian(Jw, RTOL_FINITE_DIFFERENCE)
-        if n > 1:
-            cov = sandwich_covariance(analysis, Jw, w, np.cov(data.stats, rowvar=False, ddof=1), n)
-        else:
-            cov = analysis.covariance * (chi / max(dof, 1))
-        analysis = analysis._replace(covariance=cov)
-    else:
-        analysis = Analysis(np.zeros((0, 0)), np.zeros(0), np.zeros((0, 0)), np.ones(0, bool), 0)
-    ident_free = analysis.identifiable
-    lp = full(logq)[0]
+
+def _report(fixed, free, ratio_only, lp, analysis, v):
+    """values, errors, identifiable of N, N0, k, σ and the derived N0/k and Γ (delta method on the free part)."""
     p = dict(zip(PARAMETERS, np.exp(lp)))
-    values, errors, identifiable = {}, {}, {}
+    values, errors, identifiable = parameter_report(PARAMETERS, fixed, free, p, analysis)
     for nm in PARAMETERS:
-        if nm in fixed:
-            values[nm], errors[nm], identifiable[nm] = fixed[nm], 0.0, True
-        elif nm in free:
-            j = free.index(nm)
-            ok = bool(ident_free[j])
-            identifiable[nm] = ok
-            values[nm] = float(p[nm]) if ok else None
-            errors[nm] = float(p[nm] * math.sqrt(max(analysis.covariance[j, j], 0.0))) if ok else None
-        else:  # k held at the reference
+        if nm not in values or (ratio_only and nm == "N0_J_s"):  # k held at the reference: only N0/k is known
             values[nm], errors[nm], identifiable[nm] = None, None, False
-    if ratio_only:
-        values["N0_J_s"], errors["N0_J_s"], identifiable["N0_J_s"] = None, None, False
 
     def derived_q(grad_full):
-        """value, err, ok of exp(grad_full · ln p) with ln p = full(ln q): delta method on the free part."""
         value = float(np.exp(np.dot(grad_full, lp)))
         gq = np.array([grad_full[PARAMETERS.index(nm)] for nm in free])
         return derived_from_gradient(value, gq, analysis)
 
-    derived = {}
-    val, err, ok = derived_q(np.array([0.0, 1.0, -1.0, 0.0]))
-    derived["N0_over_k"] = (val, err, RATIO_UNIT)
-    identifiable["N0_over_k"] = ok
-    val, err, ok = derived_q(np.array([0.0, 1.0, -1.0, -1.0]))
+    val, err, identifiable["N0_over_k"] = derived_q(np.array([0.0, 1.0, -1.0, 0.0]))
+    derived = {"N0_over_k": (val, err, RATIO_UNIT)}
+    val, err, identifiable["Gamma"] = derived_q(np.array([0.0, 1.0, -1.0, -1.0]))
     derived["Gamma"] = (val * 1e15 / v, None if err is None else err * 1e15 / v, "dimensionless: N0/(k sigma v)")
-    identifiable["Gamma"] = ok
-    convergence = {
-        "predicted_chi2_decrease": float(lm.decrease),
-        "criterion": f"a Gauss-Newton step from the result would lower chi2 by <= {CONVERGED_CHI2_DECREASE:g}",
-        "stop": lm.stop,
-    }
-    return ProfileFit(values=values, errors=errors, fixed=fixed, identifiable=identifiable, derived=derived,
-                      data=data, model_stats=S, model_amplitude_nm=float(amp),
-                      model_observables=model.observables(p), chi2=chi, dof=dof,
-                      iterations=lm.iterations, start=start, jacobian_check=jac_check, error_basis=basis, v_um_s=v,
-                      pileup=pileup, source=source, model=model, free=free,
-                      raw_values={k_: float(x) for k_, x in p.items()}, converged=lm.converged,
-                      convergence=convergence)
+    return {n: values[n] for n in PARAMETERS}, {n: errors[n] for n in PARAMETERS}, identifiable, derived, p
+
+
+def fit_profile_data(data: ProfileData, *, v_um_s: float, fix: dict | None = None, pileup: str = "1d",
+                     max_iter: int = 15, solver=None, source: str = "") -> FitResult:
+    """Fit the simulator to the statistics ``data`` of measured lines at scan velocity ``v_um_s`` (µm/s).
+
+    ``fix``: {name: value} in the parameters' units (short names k, N0, sigma, N accepted). Runs in
+    float64 (``jax.enable_x64`` inside; the global setting is left alone), so the FD Jacobian is clear
+    of rounding. ValueError (naming the parameter) for bad input.
+    """
+    fixed = canonical_fixes(fix, canonical)
+    v = _check_arguments(data, v_um_s, pileup, max_iter, source)
+    with jax.enable_x64(True):
+        return _fit(data, v, fixed, pileup, max_iter, solver, source)
+
+
+def _fit(data, v, fixed, pileup, max_iter, solver, source):
+    curves = rj.master_curves(pileup)
+    free, ratio_only, full = _free_and_full(fixed)
+    cands = _starts(data, fixed, v, curves)
+    if not cands:
+        raise ValueError(f"data: {source}: no start: lambda = {data.wavelength_nm:g} nm is outside the master curves")
+    model = Model(data, v, pileup, sigma_min_nm=min(c["sigma_nm"] for c in cands), solver=solver,
+                  batch=2 * len(free) + 1)
+    w, basis = _weights(data)
+    problem = _Problem(model, full, data.mean, w)
+    logq0, start = _best_start(problem, cands, free)
+    lm = solve_host(problem.evaluate, logq0, max_iter=max_iter)
+    logq, (S, amp, J), chi = lm.x, lm.aux, lm.chi2
+    jac_check = _jacobian_check(problem, logq, J)
+    dof = len(data.mean) - len(free)
+    analysis = _analysis(data, J * w[:, None], w, chi, dof, len(free))
+    lp = full(logq)[0]
+    values, errors, identifiable, derived, p = _report(fixed, free, ratio_only, lp, analysis, v)
+    optimiser = {"method": "lm (host, simulator)", "iterations": lm.iterations, "converged": lm.converged,
+                 "predicted_chi2_decrease": float(lm.decrease),
+                 "criterion": f"a Gauss-Newton step from the result would lower chi2 by <= {CONVERGED_CHI2_DECREASE:g}",
+                 "stop": lm.stop}
+    return FitResult(
+        names=PARAMETERS, values=values, errors=errors, fixed=fixed, identifiable=identifiable, derived=derived,
+        chi2=chi, dof=dof, free=free, optimiser=optimiser, raw_values={k_: float(x) for k_, x in p.items()},
+        head={"file": source, "v_um_s": v, "pileup": pileup}, layout="profile", logp=np.asarray(logq),
+        extra=_profile_extra(data, S, model.observables(p), start, jac_check, basis),
+        details={"data": data, "model_stats": S, "model_amplitude_nm": float(amp), "simulator": model})

@@ -1,8 +1,10 @@
-"""``FitResult``: what a fit of a measured series reports (values, errors, identifiability, JSON).
+"""``FitResult``: what every fit of this package reports (values, errors, identifiability, strict JSON).
 
-One result type for both fits of a series, through the master curves
-(:mod:`fitting.master_fit`) and through the simulator with a viscoplastic τ
-(:mod:`fitting.viscoplastic`).
+One result type for the fits of a series (through the master curves, :mod:`fitting.master_fit`;
+through the simulator with a viscoplastic τ, :mod:`fitting.viscoplastic`) and for the simulator
+fitted to measured lines (:mod:`fitting.profile`). The two kinds write the JSON keys their
+commands always wrote: a series fit (``layout="series"``) its rows, optimiser record and onset
+report; a profile fit (``layout="profile"``) the measured statistics and the model's.
 """
 
 from __future__ import annotations
@@ -13,18 +15,40 @@ import math
 import numpy as np
 
 
+def finite_or_none(x):
+    """A float, or None for a missing or non-finite number (strict JSON has no NaN or Infinity)."""
+    if x is None:
+        return None
+    x = float(x)
+    return x if math.isfinite(x) else None
+
+
+def strict_json(value):
+    """``value`` with every non-finite float replaced by None and numpy scalars and arrays made plain."""
+    if isinstance(value, dict):
+        return {k: strict_json(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple, np.ndarray)):
+        return [strict_json(v) for v in value]
+    if isinstance(value, (bool, np.bool_)):
+        return bool(value)
+    if isinstance(value, (int, np.integer)):
+        return int(value)
+    if isinstance(value, (float, np.floating)):
+        return finite_or_none(value)
+    return value
+
+
 @dataclasses.dataclass
 class FitResult:
     """Fitted parameters (physical units), 1σ errors and what the data determine.
 
-    values/errors: by full parameter name; ``errors[name]`` and ``values[name]``
-    are None for a parameter the data cannot determine. identifiable: name → bool
-    (fixed parameters count as identifiable). derived: name → (value, err) for
-    N0_over_k, F_c_nN (load series) or v_c_um_s (one load).
+    values/errors: by full parameter name; ``errors[name]`` and ``values[name]`` are None for a
+    parameter the data cannot determine. identifiable: name → bool (fixed parameters count as
+    identifiable). derived: name → (value, err, unit), e.g. N0_over_k and the onset.
+    head: the first JSON keys (what was fitted, from where). extra: further JSON keys of one fit
+    only. details: objects a plot of the fit needs (not JSON).
     """
 
-    model: str
-    pileup: str
     names: tuple
     values: dict
     errors: dict
@@ -33,16 +57,31 @@ class FitResult:
     derived: dict
     chi2: float
     dof: int
-    correlation: np.ndarray
     free: tuple
-    singular_values: np.ndarray
     optimiser: dict
-    rows: dict
-    source: str
     raw_values: dict  # every parameter at the optimum, including an arbitrary split of a degenerate pair
+    head: dict
+    layout: str = "series"
+    correlation: np.ndarray = None
+    singular_values: np.ndarray = None
+    rows: dict = None  # per row of a series: the data's regime and the model's values
     logp: np.ndarray = None
     onset: dict = dataclasses.field(default_factory=dict)  # Γ_c, whether the model respects each row's regime
-    extra: dict = dataclasses.field(default_factory=dict)  # further JSON keys (the viscoplastic fit's, see below)
+    extra: dict = dataclasses.field(default_factory=dict)
+    details: dict = dataclasses.field(default_factory=dict)
+
+    @property
+    def model(self) -> str:
+        """The series model ("one_load", "load_series") of a series fit."""
+        return self.head.get("model")
+
+    @property
+    def pileup(self) -> str:
+        return self.head.get("pileup")
+
+    @property
+    def source(self) -> str:
+        return self.head.get("source", self.head.get("file", ""))
 
     @property
     def converged(self) -> bool:
@@ -59,30 +98,30 @@ class FitResult:
         return self.chi2 / self.dof if self.dof > 0 else float("nan")
 
     def to_json(self) -> dict:
-        """The JSON object of ``rippljax fit --json`` (see docs/sections/fitting.md)."""
-
-        def num(x):
-            return None if x is None or not math.isfinite(float(x)) else float(x)
-
-        out = {"model": self.model, "pileup": self.pileup, "source": self.source}
+        """The JSON object of ``rippljax fit --json`` or ``rippljax fit-profile --json`` (strict: no NaN)."""
+        out = dict(self.head)
         for n in self.names:
-            out[n] = {"value": num(self.values[n]), "err": num(self.errors[n]), "fixed": n in self.fixed}
+            out[n] = {"value": self.values[n], "err": self.errors[n], "fixed": n in self.fixed}
         for n, (value, err, unit) in self.derived.items():
-            out[n] = {"value": num(value), "err": num(err), "unit": unit}
-        out["chi2"] = num(self.chi2)
-        out["dof"] = int(self.dof)
-        out["chi2_dof"] = num(self.chi2_dof)
-        out["identifiable"] = dict(self.identifiable)
-        out["fixed"] = dict(self.fixed)
-        out["correlation"] = {
-            "parameters": list(self.free),
-            "matrix": [[num(x) for x in row] for row in self.correlation],
-        }
-        out["singular_values"] = [float(s) for s in self.singular_values]
-        out["optimizer"] = dict(self.optimiser)
-        out["onset"] = dict(self.onset)
-        for key, value in self.extra.items():  # only the fit with τ has them (fitting/viscoplastic.py)
-            out[key] = value
-        out["rows"] = [{k: (num(v[i]) if not isinstance(v[i], (bool, np.bool_)) else bool(v[i]))
-                        for k, v in self.rows.items()} for i in range(len(self.rows["F_N_nN"]))]
+            out[n] = {"value": value, "err": err, "unit": unit}
+        out.update(self._series_json() if self.layout == "series" else self._profile_json())
+        return strict_json(out)
+
+    def _series_json(self) -> dict:
+        out = {"chi2": self.chi2, "dof": int(self.dof), "chi2_dof": self.chi2_dof,
+               "identifiable": dict(self.identifiable), "fixed": dict(self.fixed),
+               "correlation": {"parameters": list(self.free), "matrix": self.correlation},
+               "singular_values": self.singular_values, "optimizer": dict(self.optimiser),
+               "onset": dict(self.onset)}
+        out.update(self.extra)
+        out["rows"] = [{k: (bool(v[i]) if isinstance(v[i], (bool, np.bool_)) else v[i]) for k, v in self.rows.items()}
+                       for i in range(len(self.rows["F_N_nN"]))]
+        return out
+
+    def _profile_json(self) -> dict:
+        out = {"identifiable": dict(self.identifiable), "fixed": dict(self.fixed), "free": list(self.free)}
+        out.update(self.extra)
+        out.update({"chi2": self.chi2, "dof": int(self.dof), "iterations": int(self.optimiser["iterations"]),
+                    "converged": bool(self.optimiser["converged"]),
+                    "convergence": {k: self.optimiser[k] for k in ("predicted_chi2_decrease", "criterion", "stop")}})
         return out

@@ -143,3 +143,45 @@ def correlation(covariance: np.ndarray, identifiable: np.ndarray) -> np.ndarray:
     c[bad, :] = np.nan
     c[:, bad] = np.nan
     return c
+
+
+def parameter_report(names, fixed: dict, free, p: dict, analysis: Analysis):
+    """(values, errors, identifiable) by parameter name: a fixed parameter is its value with error 0, a free
+    one its optimum ``p[name]`` with p·σ_{ln p}, or None and None where the data do not determine it."""
+    values, errors, identifiable = {}, {}, {}
+    for n in names:
+        if n in fixed:
+            values[n], errors[n], identifiable[n] = fixed[n], 0.0, True
+        elif n in free:
+            j = list(free).index(n)
+            ok = bool(analysis.identifiable[j])
+            identifiable[n] = ok
+            values[n] = float(p[n]) if ok else None
+            errors[n] = float(p[n] * np.sqrt(max(analysis.covariance[j, j], 0.0))) if ok else None
+    return values, errors, identifiable
+
+
+def log_ratio_gradient(free, a: str, b: str) -> np.ndarray:
+    """∇ ln(p_a/p_b) over the free ln p (a fixed parameter contributes nothing)."""
+    g = np.zeros(len(free))
+    for name, sign in ((a, 1.0), (b, -1.0)):
+        if name in free:
+            g[list(free).index(name)] += sign
+    return g
+
+
+def convergence_record(method: str, chi2, best: int, iterations, wall_s: float, converged_each, decrease) -> dict:
+    """The optimiser's record of a fit from several starts (``optimizer`` in the JSON of a fit)."""
+    chi2 = np.asarray(chi2, float)
+    return {
+        "method": method,
+        "starts": int(chi2.size),
+        "iterations": int(np.asarray(iterations)[best]),
+        "wall_s": float(wall_s),
+        "starts_within_1_of_best": int(np.sum(chi2 <= chi2[best] + 1.0)),
+        "converged": bool(np.asarray(converged_each)[best] and np.isfinite(chi2[best])),
+        "predicted_chi2_decrease": float(decrease),
+        "starts_converged": int(np.sum(converged_each)),
+        "convergence_criterion": (f"a Gauss-Newton step from the result would lower chi2 by <= "
+                                  f"{CONVERGED_CHI2_DECREASE:g} (within 0.1 sigma of the local optimum)"),
+    }

@@ -14,8 +14,8 @@ axis: a table of the 68 Γ nodes times ≈ 10 nodes in vτ/σ is ≈ 700 long li
   stencil lines of every row in the same batch, and the Jacobian in the physical
   log-parameters follows exactly from Γ = N0/(kσv), vτ/σ, λ = σ·f, A = (Nσ/v)·g,
   F_L,max = kσ·p (so the N0/k symmetry is exact).
-- **Optimiser.** This package's host Levenberg-Marquardt
-  (:func:`fitting.optimisers.levenberg_marquardt_host`) in ln p, from the
+- **Optimiser.** The driver's host Levenberg-Marquardt
+  (:func:`fitting.driver.solve_host`) in ln p, from the
   master-curve fit (τ = ∞) of the fastest third of the rippled rows and, when τ is
   free, ``n_starts`` values of τ: the saturation estimate τ ≈ A/(0.65 N) of the
   slowest row, ten times it, and one all but ∞ (vτ/σ = 1000 there), then ×0.1, ×100, ...;
@@ -45,12 +45,13 @@ import rippljax as rj
 from rippljax.batch import run_lines
 from rippljax.model import groups
 
-from .models import canonical_fixes, canonical_name, model_for
+from .driver import report, solve_host
 from .master_fit import fit_master
-from .optimisers import levenberg_marquardt_host
+from .models import canonical_fixes, canonical_name, check_within_bounds, model_for
 from .result import FitResult
 from .simulator import line_length_over_sigma
-from .uncertainty import CONVERGED_CHI2_DECREASE, RTOL_FINITE_DIFFERENCE, analyse_jacobian, derived_from_gradient
+from .uncertainty import (RTOL_FINITE_DIFFERENCE, analyse_jacobian, convergence_record, correlation,
+                          derived_from_gradient, log_ratio_gradient, parameter_report)
 
 TAU = "indentation_tau_s"
 #: the range τ (s) is fitted in (and --tau accepts)
@@ -124,10 +125,23 @@ class _Model:
         J = None
         if jacobian:
             stencil = y_all[n:].reshape(4, n, 3)
-            J = np.stack([(stencil[0] - stencil[1]) / (2 * FD_STEP), (stencil[2] - stencil[3]) / (2 * FD_STEP)], axis=-1)
+            J = np.stack([stencil_derivative(stencil[0], stencil[1]), stencil_derivative(stencil[2], stencil[3])],
+                         axis=-1)
         scale = np.stack([sigma, groups.height_scale_nm(N, sigma, v), groups.force_scale_nN(k, sigma)], axis=1)
         values = np.where(rippled[:, None], np.exp(y) * scale, np.nan)
         return {"values": values, "rippled": rippled, "dlog": J, "Gamma": Gamma, "tau_over_transit": tau_hat}
+
+
+def stencil_derivative(plus, minus, h=FD_STEP):
+    """(plus − minus)/(2h) of the stencil's ln(λ, A, F) values, NaN where either point is not finite.
+
+    A stencil point past the onset is a line without ripples: its λ is NaN and its A is 0, so ln A
+    is −∞, and the difference across the onset has no value (it would be −∞ − (−∞)); the observable
+    is not differentiable there and the row's Jacobian gets no derivative through that group.
+    """
+    plus, minus = np.asarray(plus, float), np.asarray(minus, float)
+    ok = np.isfinite(plus) & np.isfinite(minus)
+    return np.where(ok, (np.where(ok, plus, 0.0) - np.where(ok, minus, 0.0)) / (2 * h), np.nan)
 
 
 def _data(series):
@@ -135,6 +149,184 @@ def _data(series):
     err = np.stack([series.wavelength_err_nm, series.amplitude_err_nm, series.lateral_force_max_err_nN], axis=1)
     mask = np.stack([series.rippled, series.has_amplitude, series.has_force], axis=1)
     return np.where(mask, data, 1.0), np.where(mask, err, 1.0), mask
+
+
+def _check_arguments(series, tau, pileup, n_starts, max_iter, length_over_sigma):
+    """ValueError naming the parameter for every argument :func:`fit_viscoplastic` cannot fit with."""
+    if pileup not in ("1d", "3d"):
+        raise ValueError(f"pileup: expected 1d or 3d, got {pileup!r}")
+    if isinstance(tau, str):
+        if tau != "free":
+            raise ValueError(f"tau: expected a number of seconds or 'free', got {tau!r}")
+    elif isinstance(tau, (bool, np.bool_)) or not isinstance(tau, (int, float, np.integer, np.floating)):
+        raise ValueError(f"tau: expected a number of seconds or 'free', got {tau!r}")
+    elif not (math.isfinite(tau) and TAU_BOUNDS[0] <= tau <= TAU_BOUNDS[1]):
+        raise ValueError(f"tau: must be a number of seconds in [{TAU_BOUNDS[0]:g}, {TAU_BOUNDS[1]:g}], got {tau}")
+    for name, value in (("n_starts", n_starts), ("max_iter", max_iter)):
+        if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, np.integer)) or value < 1:
+            raise ValueError(f"{name}: must be an integer >= 1, got {value!r}")
+    if length_over_sigma is not None and not (isinstance(length_over_sigma, (int, float, np.integer, np.floating))
+                                              and not isinstance(length_over_sigma, bool)
+                                              and math.isfinite(length_over_sigma) and length_over_sigma > 0):
+        raise ValueError(f"length_over_sigma: must be a positive number of sigma, got {length_over_sigma!r}")
+    if int(np.sum(series.rippled)) < 2:
+        raise ValueError("series: a fit through the simulator needs at least two rippled rows")
+
+
+def _master_start(series, pileup, fixed, offset):
+    """The master-curve fit (τ = ∞) of the fastest third of the rippled rows (at least 3), where vτ/σ is
+    largest and τ matters least, with the rows without ripples; the whole series when that subset cannot
+    be fitted (e.g. a load series whose fastest rows share one load)."""
+    rippled = np.flatnonzero(series.rippled)
+    order = rippled[np.argsort(series.v_um_s[rippled])[::-1]]
+    fast = order[:max(3, math.ceil(order.size / 3))]
+    start_series = series if fast.size >= order.size else _subset(series, np.union1d(fast, np.flatnonzero(~series.rippled)))
+    try:
+        with jax.enable_x64(True):
+            return fit_master(start_series, pileup=pileup, fix=fixed, offset=offset)
+    except ValueError:
+        with jax.enable_x64(True):
+            return fit_master(series, pileup=pileup, fix=fixed, offset=offset)
+
+
+class _Problem:
+    """The host residual problem: whitened residuals of the rippled rows through the simulator, in ln p
+    of the free parameters (clipped to their bounds), and their Jacobian (module docstring)."""
+
+    def __init__(self, series, model, sim, free, fixed_all, bounds):
+        self.series, self.model, self.sim, self.free, self.fixed_all = series, model, sim, free, fixed_all
+        self.lo = np.array([math.log(bounds[n][0]) for n in free])
+        self.hi = np.array([math.log(bounds[n][1]) for n in free])
+        self.data, self.err, self.mask = _data(series)
+
+    def params(self, x):
+        p = {n: math.exp(float(v)) for n, v in zip(self.free, x)}
+        return p | {n: float(v) for n, v in self.fixed_all.items()}
+
+    def row_log_jacobian(self, p):
+        """d(ln N, ln N0, ln k, ln σ)_row / d ln p_free (AD through the model's row law), and d ln τ / d ln p_free."""
+        logp = {n: jnp.log(jnp.asarray(v)) for n, v in p.items() if n != TAU}
+
+        def rl(x):
+            lp = dict(logp) | {n: x[i] for i, n in enumerate(self.free) if n != TAU}
+            return self.sim.row_logs(lp)
+
+        x = jnp.asarray([math.log(p[n]) for n in self.free])
+        with jax.enable_x64(True):
+            R = np.asarray(jax.jacfwd(rl)(x))  # (4, rows, free)
+        return R, np.array([1.0 if n == TAU else 0.0 for n in self.free])
+
+    def evaluate(self, x):
+        """(r, J, simulation) at ln p_free = ``x``: the driver's host-problem interface."""
+        x = np.clip(x, self.lo, self.hi)
+        p = self.params(x)
+        out = self.sim.simulate(p)
+        rows = self.sim.rows
+        R, T = self.row_log_jacobian(p)
+        R = R[:, rows, :]
+        values, m = out["values"], self.mask[rows]
+        hit = out["rippled"][:, None] & m
+        r = np.where(m, np.where(hit, (values - self.data[rows]) / self.err[rows], REGIME_MISS), 0.0)
+        # d ln(value)/d ln p: direct factors (σ; Nσ/v; kσ) and the groups Γ = N0/(kσv), vτ/σ
+        dlnG = R[1] - R[2] - R[3]
+        dlnT = T[None, :] - R[3]
+        direct = np.stack([R[3], R[0] + R[3], R[2] + R[3]], axis=1)  # (rows, 3, free)
+        # no derivative (0) where the stencil leaves the regime (a line without ripples: masked below)
+        J_groups = np.where(np.isfinite(out["dlog"]), out["dlog"], 0.0)
+        dlog = direct + J_groups[:, :, :1] * dlnG[:, None, :] + J_groups[:, :, 1:] * dlnT[:, None, :]
+        J = np.where(hit[:, :, None], (np.where(hit, values, 0.0) / self.err[rows])[:, :, None] * dlog, 0.0)
+        return r.reshape(-1), J.reshape(-1, len(self.free)), out
+
+
+def _tau_starts(series, model, start, n_starts):
+    """The τ starts (s): :data:`TAU_STARTS` times the saturation estimate, None as a τ all but ∞."""
+    saturated = _tau_from_saturation(series, model, start)
+    far = FAR_TAU_OVER_TRANSIT * start["sigma_nm"] / (float(series.v_um_s[series.rippled].min()) * 1e3)
+    return [far if t is None else t * saturated for t in TAU_STARTS[:n_starts]]
+
+
+def _solve(problem, x0, tau_starts, max_iter, progress, t0):
+    """One host Levenberg-Marquardt run per τ start (``None``: τ fixed); all runs, the best first."""
+    free = problem.free
+    runs = []
+    for t_start in tau_starts:
+        x = x0.copy()
+        if t_start is not None:
+            x[free.index(TAU)] = math.log(t_start)
+        x = np.clip(x, problem.lo + 1e-9, problem.hi - 1e-9)
+        result = solve_host(problem.evaluate, x, max_iter=max_iter, rtol=RTOL_FINITE_DIFFERENCE)
+        runs.append(result)
+        tau_shown = math.exp(x[free.index(TAU)]) if TAU in free else problem.fixed_all[TAU]
+        report(progress, f"fit --tau: start τ = {tau_shown:.4g} s: chi2 {result.chi2:.4g} after "
+                         f"{result.iterations} iterations ({time.perf_counter() - t0:.0f} s)")
+    return runs
+
+
+def _tau_against_infinity(J, p, free, analysis, identifiable, values, errors):
+    """τ against τ = ∞ in the rate κ = 1/τ (d/dκ = −τ·d/d ln τ): the JSON keys it adds; τ made not
+    identifiable (in place) unless κ > 2σ_κ."""
+    j = free.index(TAU)
+    Jk = J.copy()
+    Jk[:, j] *= -p[TAU]
+    ak = analyse_jacobian(Jk, RTOL_FINITE_DIFFERENCE)
+    kappa = 1.0 / p[TAU]
+    s_kappa = math.sqrt(max(ak.covariance[j, j], 0.0))
+    resolved = bool(ak.identifiable[j]) and kappa > TAU_SIGMAS * s_kappa
+    if not resolved:
+        identifiable[TAU], values[TAU], errors[TAU] = False, None, None
+    return {"tau_rate_per_s": {"value": kappa, "err": s_kappa if ak.identifiable[j] else None},
+            "tau_lower_bound_s": 1.0 / (kappa + TAU_SIGMAS * s_kappa) if ak.identifiable[j] else None,
+            "tau_rule": (f"identifiable when the fit of 1/tau excludes 0 (tau = infinity) at {TAU_SIGMAS:g} "
+                         "sigma; otherwise tau_lower_bound_s is the 2-sigma lower bound the data set")}
+
+
+def _derived(problem, p, analysis, identifiable, pileup, solver):
+    """N0/k by the delta method and the onset through the simulator (bisected: no error propagated)."""
+    model, free = problem.model, problem.free
+    a, b = model.ratio_pair
+    ratio_unit = "J/s per N/m (= m^2/s)" if model.kind == "one_load" else "J/s per nN per N/m (N0/k = value * (F_N - F_0))"
+    value, e, ok = derived_from_gradient(p[a] / p[b], log_ratio_gradient(free, a, b), analysis)
+    out = {"N0_over_k": (value, e, ratio_unit)}
+    identifiable["N0_over_k"] = ok
+    edge_name, edge_value, edge_unit = _edge(problem.series, model, p, pileup, problem.sim.L, solver)
+    out[edge_name] = (edge_value, None, edge_unit)
+    identifiable[edge_name] = bool(identifiable["N0_over_k"] and identifiable.get(TAU, True))
+    return out
+
+
+def _rows_and_onset(problem, p):
+    """Every row (rippled or not) simulated at ``p``: the model's values and regimes against the data's."""
+    series = problem.series
+    all_rows = problem.sim.simulate(p, np.arange(series.n_rows), jacobian=False)
+    rows = {
+        "F_N_nN": series.F_N_nN,
+        "v_um_s": series.v_um_s,
+        "Gamma": all_rows["Gamma"],
+        "tau_over_transit": all_rows["tau_over_transit"],
+        "rippled_data": series.rippled,
+        "rippled_model": all_rows["rippled"],
+        "wavelength_model_nm": all_rows["values"][:, 0],
+        "amplitude_model_nm": all_rows["values"][:, 1],
+        "lateral_force_max_model_nN": all_rows["values"][:, 2],
+    }
+    mismatch = rows["rippled_model"] != series.rippled
+    onset = {"Gamma_c": None, "no_ripple_rows": int(np.sum(~series.rippled)), "respected": bool(not mismatch.any()),
+             "penalty_chi2": 0.0, "mismatched_lines": [int(x) for x in series.lines[mismatch]],
+             "rule": "with tau the regime of each row is the simulator's (rows without ripples are not fitted; "
+                     "this reports whether the fitted model agrees with them)"}
+    return rows, onset
+
+
+def _optimiser_record(runs, best, wall, n_starts, free_tau):
+    chis = np.array([r.chi2 for r in runs])
+    record = convergence_record("lm (host, simulator)", chis, int(np.argmin(chis)), [r.iterations for r in runs], wall,
+                                [bool(r.converged) for r in runs], best.decrease)
+    record["converged"] = bool(best.converged and math.isfinite(best.chi2))
+    record["stop"] = best.stop
+    taus = ", ".join("(vtau/sigma = %g)" % FAR_TAU_OVER_TRANSIT if t is None else f"{t:g}" for t in TAU_STARTS[:n_starts])
+    record["start"] = ("master curves (tau = infinity) on the fastest third of the rippled rows"
+                       + (f"; tau = {taus} x A/(0.65 N) of the slowest row" if free_tau else ""))
+    return record
 
 
 def fit_viscoplastic(series, *, tau="free", pileup="1d", fix=None, offset=False, n_starts=3, max_iter=25,
@@ -146,222 +338,44 @@ def fit_viscoplastic(series, *, tau="free", pileup="1d", fix=None, offset=False,
     LM run). Returns a :class:`fitting.FitResult` whose names end with
     ``indentation_tau_s``; ``extra`` holds what only this fit reports.
     """
-    if pileup not in ("1d", "3d"):
-        raise ValueError(f"--pileup: expected 1d or 3d, got {pileup!r}")
+    _check_arguments(series, tau, pileup, n_starts, max_iter, length_over_sigma)
     free_tau = isinstance(tau, str)
-    if free_tau and tau != "free":
-        raise ValueError(f"--tau: expected a number of seconds or 'free', got {tau!r}")
-    if not free_tau:
-        tau = float(tau)
-        if not (math.isfinite(tau) and TAU_BOUNDS[0] <= tau <= TAU_BOUNDS[1]):
-            raise ValueError(f"--tau: must be a number of seconds in [{TAU_BOUNDS[0]:g}, {TAU_BOUNDS[1]:g}], got {tau}")
-    if isinstance(n_starts, bool) or not isinstance(n_starts, (int, np.integer)) or n_starts < 1:
-        raise ValueError(f"--starts: must be an integer >= 1, got {n_starts!r}")
-    if int(np.sum(series.rippled)) < 2:
-        raise ValueError("--tau: a fit through the simulator needs at least two rippled rows")
     model = model_for(series, offset=offset)
     solver = rj.SmoothTracker(grid_step=FIT_GRID_STEP) if solver is None else solver
     fixed = canonical_fixes(fix, lambda n: canonical_name(n, model))
     bounds = model.bounds(series) | {TAU: TAU_BOUNDS}
-    for n, value in fixed.items():
-        lo, hi = bounds[n]
-        if not (lo <= value <= hi):
-            raise ValueError(f"--fix: {n} = {value:g} is outside its range [{lo:g}, {hi:g}]")
+    check_within_bounds(fixed, bounds)
     t0 = time.perf_counter()
-
-    # start: the master curves (τ = ∞) on the fastest third of the rippled rows (at least 3), where
-    # vτ/σ is largest and τ matters least, with the rows without ripples
-    rippled = np.flatnonzero(series.rippled)
-    order = rippled[np.argsort(series.v_um_s[rippled])[::-1]]
-    fast = order[:max(3, math.ceil(order.size / 3))]
-    start_series = series if fast.size >= order.size else _subset(series, np.union1d(fast, np.flatnonzero(~series.rippled)))
-    try:
-        with jax.enable_x64(True):
-            base = fit_master(start_series, pileup=pileup, fix=fixed, offset=offset)
-    except ValueError:  # e.g. a load series whose fastest rows share one load
-        with jax.enable_x64(True):
-            base = fit_master(series, pileup=pileup, fix=fixed, offset=offset)
-    start = dict(base.raw_values)
+    start = dict(_master_start(series, pileup, fixed, offset).raw_values)
     if length_over_sigma is None:
         length_over_sigma = line_length_over_sigma(series.wavelength_nm[series.rippled] / start["sigma_nm"])
     sim = _Model(series, model, pileup, length_over_sigma, solver)
-    data, err, mask = _data(series)
-    rows = sim.rows
     names = model.names + (TAU,)
     free = tuple(n for n in names if n not in fixed and not (n == TAU and not free_tau))
-    fixed_all = dict(fixed) | ({} if free_tau else {TAU: tau})
-    lo = np.array([math.log(bounds[n][0]) for n in free])
-    hi = np.array([math.log(bounds[n][1]) for n in free])
-
-    def params_of(x):
-        p = {n: math.exp(float(v)) for n, v in zip(free, x)}
-        return p | {n: float(v) for n, v in fixed_all.items()}
-
-    def row_log_jacobian(p):
-        """d(ln N, ln N0, ln k, ln σ)_row / d ln p_free, and d ln τ / d ln p_free."""
-        logp = {n: jnp.log(jnp.asarray(v)) for n, v in p.items() if n != TAU}
-
-        def rl(x):
-            lp = dict(logp) | {n: x[i] for i, n in enumerate(free) if n != TAU}
-            return sim.row_logs(lp)
-
-        x = jnp.asarray([math.log(p[n]) for n in free])
-        with jax.enable_x64(True):
-            R = np.asarray(jax.jacfwd(rl)(x))  # (4, rows, free)
-        T = np.array([1.0 if n == TAU else 0.0 for n in free])
-        return R, T
-
-    def evaluate(x):
-        x = np.clip(x, lo, hi)
-        p = params_of(x)
-        out = sim.simulate(p)
-        R, T = row_log_jacobian(p)
-        R = R[:, rows, :]
-        values = out["values"]
-        m = mask[rows]
-        hit = out["rippled"][:, None] & m
-        r = np.where(m, np.where(hit, (values - data[rows]) / err[rows], REGIME_MISS), 0.0)
-        # d ln(value)/d ln p: direct factors (σ; Nσ/v; kσ) and the groups Γ = N0/(kσv), vτ/σ
-        dlnG = R[1] - R[2] - R[3]
-        dlnT = T[None, :] - R[3]
-        direct = np.stack([R[3], R[0] + R[3], R[2] + R[3]], axis=1)  # (rows, 3, free)
-        J_groups = (np.nan_to_num(out["dlog"], nan=0.0, posinf=0.0, neginf=0.0) if out["dlog"] is not None
-                    else np.zeros((rows.size, 3, 2)))  # NaN on a line without ripples (masked below)
-        dlog = direct + J_groups[:, :, :1] * dlnG[:, None, :] + J_groups[:, :, 1:] * dlnT[:, None, :]
-        J = np.where(hit[:, :, None], (np.where(hit, values, 0.0) / err[rows])[:, :, None] * dlog, 0.0)
-        return r.reshape(-1), J.reshape(-1, len(free)), out
-
+    problem = _Problem(series, model, sim, free, dict(fixed) | ({} if free_tau else {TAU: float(tau)}), bounds)
     x0 = np.array([math.log(start[n]) if n != TAU else 0.0 for n in free])
-    tau_starts = [None]
-    if free_tau:
-        saturated = _tau_from_saturation(series, model, start)
-        far = FAR_TAU_OVER_TRANSIT * start["sigma_nm"] / (float(series.v_um_s[rows].min()) * 1e3)
-        tau_starts = [far if t is None else t * saturated for t in TAU_STARTS[:n_starts]]
-    runs = []
-    for t_start in tau_starts:
-        x = x0.copy()
-        if t_start is not None:
-            x[free.index(TAU)] = math.log(t_start)
-        x = np.clip(x, lo + 1e-9, hi - 1e-9)
-        result = levenberg_marquardt_host(evaluate, x, max_iter=max_iter, rtol=RTOL_FINITE_DIFFERENCE)
-        runs.append(result)
-        if progress:
-            import sys
-
-            sys.stderr.write(f"fit --tau: start τ = {math.exp(x[free.index(TAU)]) if free_tau else tau:.4g} s: "
-                             f"chi2 {result.chi2:.4g} after {result.iterations} iterations "
-                             f"({time.perf_counter() - t0:.0f} s)\n")
-    chis = np.array([r.chi2 for r in runs])
-    best = runs[int(np.argmin(chis))]
-    x = np.clip(best.x, lo, hi)
-    p = params_of(x)
-    r, J, out = best.r, best.J, best.aux
-
-    analysis = analyse_jacobian(J, RTOL_FINITE_DIFFERENCE)
-    chi2 = float(np.sum(r**2))
-    dof = series.n_data - analysis.rank
-    values, errors, identifiable = {}, {}, {}
+    runs = _solve(problem, x0, _tau_starts(series, model, start, n_starts) if free_tau else [None], max_iter,
+                  progress, t0)
+    best = runs[int(np.argmin([r.chi2 for r in runs]))]
+    x = np.clip(best.x, problem.lo, problem.hi)
+    p = problem.params(x)
+    analysis = analyse_jacobian(best.J, RTOL_FINITE_DIFFERENCE)
+    values, errors, identifiable = parameter_report(names, problem.fixed_all, free, p, analysis)
+    out = best.aux
     extra = {"predictions": "simulator (SmoothTracker, support step %g sigma, grid %g sigma, float64, lines of %g sigma)"
              % (solver.support_step, solver.grid_step, sim.L),
              "tau_over_transit_range": [float(out["tau_over_transit"].min()), float(out["tau_over_transit"].max())]}
-    for n in names:
-        if n in fixed_all:
-            values[n], errors[n], identifiable[n] = fixed_all[n], 0.0, True
-            continue
-        j = free.index(n)
-        ok = bool(analysis.identifiable[j])
-        identifiable[n] = ok
-        values[n] = p[n] if ok else None
-        errors[n] = p[n] * math.sqrt(max(analysis.covariance[j, j], 0.0)) if ok else None
     if free_tau:
-        # τ against τ = ∞: the rate κ = 1/τ, d/dκ = −τ·d/d ln τ
-        j = free.index(TAU)
-        Jk = J.copy()
-        Jk[:, j] *= -p[TAU]
-        ak = analyse_jacobian(Jk, RTOL_FINITE_DIFFERENCE)
-        kappa = 1.0 / p[TAU]
-        s_kappa = math.sqrt(max(ak.covariance[j, j], 0.0))
-        resolved = bool(ak.identifiable[j]) and kappa > TAU_SIGMAS * s_kappa
-        extra["tau_rate_per_s"] = {"value": kappa, "err": s_kappa if ak.identifiable[j] else None}
-        extra["tau_lower_bound_s"] = 1.0 / (kappa + TAU_SIGMAS * s_kappa) if ak.identifiable[j] else None
-        extra["tau_rule"] = (f"identifiable when the fit of 1/tau excludes 0 (tau = infinity) at {TAU_SIGMAS:g} "
-                             "sigma; otherwise tau_lower_bound_s is the 2-sigma lower bound the data set")
-        if not resolved:
-            identifiable[TAU], values[TAU], errors[TAU] = False, None, None
-
-    def ln_ratio_grad(a, b):
-        g = np.zeros(len(free))
-        for name, sign in ((a, 1.0), (b, -1.0)):
-            if name in free:
-                g[free.index(name)] += sign
-        return g
-
-    a, b = model.ratio_pair
-    derived_q = {}
-    ratio_unit = "J/s per N/m (= m^2/s)" if model.kind == "one_load" else "J/s per nN per N/m (N0/k = value * (F_N - F_0))"
-    value, e, ok = derived_from_gradient(p[a] / p[b], ln_ratio_grad(a, b), analysis)
-    derived_q["N0_over_k"] = (value, e, ratio_unit)
-    identifiable["N0_over_k"] = ok
-    # the onset through the simulator (with τ it is not Γ_c alone): bisected, no error propagated
-    edge_name, edge_value, edge_unit = _edge(series, model, p, pileup, sim.L, solver)
-    derived_q[edge_name] = (edge_value, None, edge_unit)
-    identifiable[edge_name] = bool(identifiable["N0_over_k"] and identifiable.get(TAU, True))
-
-    all_rows = sim.simulate(p, np.arange(series.n_rows), jacobian=False)
-    rows_out = {
-        "F_N_nN": series.F_N_nN,
-        "v_um_s": series.v_um_s,
-        "Gamma": all_rows["Gamma"],
-        "tau_over_transit": all_rows["tau_over_transit"],
-        "rippled_data": series.rippled,
-        "rippled_model": all_rows["rippled"],
-        "wavelength_model_nm": all_rows["values"][:, 0],
-        "amplitude_model_nm": all_rows["values"][:, 1],
-        "lateral_force_max_model_nN": all_rows["values"][:, 2],
-    }
-    mismatch = rows_out["rippled_model"] != series.rippled
-    onset = {"Gamma_c": None, "no_ripple_rows": int(np.sum(~series.rippled)), "respected": bool(not mismatch.any()),
-             "penalty_chi2": 0.0, "mismatched_lines": [int(x) for x in series.lines[mismatch]],
-             "rule": "with tau the regime of each row is the simulator's (rows without ripples are not fitted; "
-                     "this reports whether the fitted model agrees with them)"}
-    converged_runs = int(sum(bool(rr.converged) for rr in runs))
+        extra.update(_tau_against_infinity(best.J, p, free, analysis, identifiable, values, errors))
+    derived_q = _derived(problem, p, analysis, identifiable, pileup, solver)
+    rows, onset = _rows_and_onset(problem, p)
     return FitResult(
-        model=model.kind,
-        pileup=pileup,
-        names=names,
-        values=values,
-        errors=errors,
-        fixed=fixed_all,
-        identifiable=identifiable,
-        derived=derived_q,
-        chi2=chi2,
-        dof=dof,
-        correlation=_correlation(analysis),
-        free=free,
-        singular_values=analysis.singular_values,
-        optimiser={
-            "method": "lm (host, simulator)",
-            "starts": len(runs),
-            "iterations": int(best.iterations),
-            "wall_s": time.perf_counter() - t0,
-            "starts_within_1_of_best": int(np.sum(chis <= chis.min() + 1.0)),
-            "converged": bool(best.converged and math.isfinite(best.chi2)),
-            "predicted_chi2_decrease": float(best.decrease),
-            "starts_converged": converged_runs,
-            "convergence_criterion": (f"a Gauss-Newton step from the result would lower chi2 by <= "
-                                      f"{CONVERGED_CHI2_DECREASE:g} (within 0.1 sigma of the local optimum)"),
-            "stop": best.stop,
-            "start": "master curves (tau = infinity) on the fastest third of the rippled rows"
-                     + (f"; tau = {', '.join('(vtau/sigma = %g)' % FAR_TAU_OVER_TRANSIT if t is None else f'{t:g}' for t in TAU_STARTS[:n_starts])}"
-                        " x A/(0.65 N) of the slowest row" if free_tau else ""),
-        },
-        rows=rows_out,
-        source=series.source,
-        raw_values=p,
-        logp=np.asarray(x),
-        onset=onset,
-        extra=extra,
-    )
+        names=names, values=values, errors=errors, fixed=problem.fixed_all, identifiable=identifiable,
+        derived=derived_q, chi2=float(np.sum(best.r**2)), dof=series.n_data - analysis.rank, free=free, raw_values=p,
+        head={"model": model.kind, "pileup": pileup, "source": series.source},
+        correlation=correlation(analysis.covariance, analysis.identifiable), singular_values=analysis.singular_values,
+        optimiser=_optimiser_record(runs, best, time.perf_counter() - t0, n_starts, free_tau),
+        rows=rows, logp=np.asarray(x), onset=onset, extra=extra)
 
 
 def _tau_from_saturation(series, model, start):
@@ -375,12 +389,6 @@ def _tau_from_saturation(series, model, start):
     p = {n: jnp.asarray(v) for n, v in start.items()}
     N = float(np.asarray(model.row_parameters(p, jnp.asarray(series.F_N_nN), jnp.asarray(series.v_um_s))[0])[i])
     return float(np.clip(series.amplitude_nm[i] / (SATURATED_A * max(N, 1e-9)), *TAU_BOUNDS))
-
-
-def _correlation(analysis):
-    from .uncertainty import correlation
-
-    return correlation(analysis.covariance, analysis.identifiable)
 
 
 def _subset(series, rows):

@@ -5,6 +5,7 @@ import json
 import logging
 import os
 import pathlib
+import re
 import warnings
 
 import pytest
@@ -33,7 +34,7 @@ def run(capsys, *argv):
     (["u_F=1e-15", "u_F_J_s_per_nN=2e-15"], ("u_F=1e-15", "u_F_J_s_per_nN=2e-15")),
 ])
 def test_a_parameter_fixed_twice_exits_2_naming_both(capsys, monkeypatch, fixes, named):
-    monkeypatch.setattr(fitting.master_fit, "run_method", lambda *a, **k: pytest.fail("computed"))
+    monkeypatch.setattr(fitting.master_fit, "solve", lambda *a, **k: pytest.fail("computed"))
     argv = [LOAD_NOISEFREE, "--quiet"] + [x for f in fixes for x in ("--fix", f)]
     code, out, err = run(capsys, *argv)
     assert code == 2 and out == "" and err.count("\n") == 1, err
@@ -54,11 +55,44 @@ def test_fit_profile_library_refuses_a_parameter_fixed_twice():
         afm.fit_profile(None, v_um_s=10.0, fix={"k": 2.0, "k_N_m": 3.0})
 
 
-@pytest.mark.parametrize("kwargs, flag", [({"method": "newton"}, "--method"), ({"n_starts": 0}, "--starts"),
-                                          ({"pileup": "2d"}, "--pileup")])
-def test_library_validates_its_arguments(kwargs, flag):
-    with pytest.raises(ValueError, match=flag):
+@pytest.mark.parametrize("kwargs, name", [({"method": "newton"}, "method"), ({"n_starts": 0}, "n_starts"),
+                                          ({"n_starts": True}, "n_starts"), ({"n_starts": 2.0}, "n_starts"),
+                                          ({"pileup": "2d"}, "pileup"), ({"offset": "yes"}, "offset"),
+                                          ({"progress": 1}, "progress"), ({"fix": {"k": float("nan")}}, "fix"),
+                                          ({"fix": {"k": -2.0}}, "fix"), ({"fix": {"k": True}}, "fix"),
+                                          ({"fix": "k=2"}, "fix"), ({"fix": [("k", 2.0, 3.0)]}, "fix"),
+                                          ({"fix": {"k": 1e9}}, "fix"), ({"fix": {"q": 1.0}}, "fix"),
+                                          ({"curves": "1d"}, "curves"), ({"tau": "sometimes"}, "tau"),
+                                          ({"tau": 1e9}, "tau"), ({"tau": True}, "tau"),
+                                          ({"tau": "free", "method": "adam"}, "method")])
+def test_library_validates_its_arguments(kwargs, name):
+    """The library names its parameter (``n_starts``), never a command-line flag (``--starts``)."""
+    with pytest.raises(ValueError, match=f"^{name}: ") as info:
         fitting.fit(fitting.read_series(LOAD_NOISEFREE), **kwargs)
+    assert "--" not in str(info.value)
+
+
+def test_library_refuses_what_is_not_a_series():
+    with pytest.raises(ValueError, match="^series: expected a fitting.Series"):
+        fitting.fit({"F_N_nN": [1.0]})
+
+
+@pytest.mark.parametrize("argv, flag", [(["--fix", "q=1"], "--fix: unknown parameter 'q'"),
+                                        (["--fix", "k=1e9"], "--fix: k_N_m = 1e+09 is outside its range"),
+                                        (["--starts", "0"], "--starts: must be 1 to"),
+                                        (["--offset-load", "--fix", "F_0=1e9"], "--fix: F_0_nN")])
+def test_command_line_spells_the_library_parameters_as_flags(capsys, argv, flag):
+    code, out, err = run(capsys, LOAD_NOISEFREE, "--quiet", *argv)
+    assert code == 2 and out == "" and err.count("\n") == 1 and flag in err, err
+
+
+def test_no_library_error_of_the_fitting_layer_names_a_flag():
+    """Flags are the command line's: no ``ValueError("--...")`` in fitting/."""
+    import pathlib
+
+    for path in sorted((pathlib.Path(fitting.__file__).parent).glob("*.py")):
+        text = path.read_text()
+        assert not re.search(r"ValueError\(f?[\"']--", text), path.name
 
 
 # ---------------------------------------------------------------- convergence

@@ -27,12 +27,16 @@ def test_truth_is_in_the_file():
 
 def test_tau_arguments_are_checked():
     series = fitting.read_series(DATA / "synthetic_viscoplastic_series.csv")
-    with pytest.raises(ValueError, match="--method"):
+    with pytest.raises(ValueError, match="^method: "):
         fitting.fit(series, tau="free", method="adam")
-    with pytest.raises(ValueError, match="--tau"):
+    with pytest.raises(ValueError, match="^tau: "):
         fitting.fit(series, tau="sometimes")
-    with pytest.raises(ValueError, match="--tau"):
+    with pytest.raises(ValueError, match="^tau: "):
         fitting.fit(series, tau=1e9)
+    for kwargs, name in (({"n_starts": 0}, "n_starts"), ({"max_iter": 0}, "max_iter"),
+                         ({"length_over_sigma": -1.0}, "length_over_sigma"), ({"pileup": "2d"}, "pileup")):
+        with pytest.raises(ValueError, match=f"^{name}: "):
+            fitting.fit_viscoplastic(series, **kwargs)
 
 
 def test_cli_fit_tau_flags(capsys):

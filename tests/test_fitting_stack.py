@@ -11,7 +11,7 @@ import pytest
 import fitting
 import fitting.profile
 from fitting import uncertainty
-from fitting.optimisers import central_difference, levenberg_marquardt_host
+from fitting.driver import central_difference, solve_host
 
 ROOT = pathlib.Path(__file__).resolve().parent.parent
 
@@ -37,7 +37,7 @@ def test_afm_keeps_only_the_measured_statistics():
     source = (ROOT / "rippljax" / "afm" / "_fit_profile.py").read_text()
     for word in ("svd", "linalg.solve", "jacobian", "covariance", "simulate"):
         assert word not in source, word  # no optimiser, no identifiability rule, no model here
-    assert afm.ProfileFit is fitting.profile.ProfileFit
+    assert afm.ProfileFit is fitting.FitResult  # one result type for every fit
     assert afm.fit_profile.__module__ == "rippljax.afm._fit_profile"
 
 
@@ -76,7 +76,7 @@ def test_host_levenberg_marquardt_on_a_finite_difference_jacobian():
         F, aux, J = central_difference(batch, x, 1e-4)
         return (F - y) / 0.01, J / 0.01, aux
 
-    result = levenberg_marquardt_host(evaluate, np.log([1.0, 1.0]), max_iter=50, chi2_atol=1e-12)
+    result = solve_host(evaluate, np.log([1.0, 1.0]), max_iter=50, chi2_atol=1e-12)
     assert result.converged and result.decrease < 1e-6
     assert np.exp(result.x) == pytest.approx([2.0, 1.5], rel=1e-5)
 

@@ -17,17 +17,21 @@ import math
 import numpy as np
 
 from fitting.models import canonical_fixes
-from fitting.profile import PARAMETERS, QUANTILES, ProfileData, ProfileFit, canonical, fit_profile_data
+from fitting.profile import PARAMETERS, QUANTILES, ProfileData, canonical, fit_profile_data
+from fitting.result import FitResult
 
 from ._level import steady_columns
 from ._measure import ImageMeasurement
+
+#: the result of :func:`fit_profile`: the fitting layer's one result type
+ProfileFit = FitResult
 
 __all__ = ["PARAMETERS", "QUANTILES", "ProfileData", "ProfileFit", "canonical", "fit_profile", "profile_data",
            "whole_periods"]
 
 
 def fit_profile(m: ImageMeasurement, *, v_um_s: float, fix: dict | None = None, pileup: str = "1d",
-                degree: int = 1, max_iter: int = 15, solver=None, source: str = "") -> ProfileFit:
+                degree: int = 1, max_iter: int = 15, solver=None, source: str = "") -> FitResult:
     """Fit the simulator to the rippled lines of ``m`` (levelled with polynomial ``degree``).
 
     The statistics are :func:`profile_data`; the fit is :func:`fitting.profile.fit_profile_data`.

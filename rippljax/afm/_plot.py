@@ -77,8 +77,8 @@ def aligned_model_line(fit, x_meas_nm):
     line. The fit itself is phase-free; the shift is for the eye only."""
     from ._level import line_level, steady_columns
 
-    d = fit.data
-    x_sim, h_sim = fit.model.profile(fit.raw_values)
+    d = fit.details["data"]
+    x_sim, h_sim = fit.details["simulator"].profile(fit.raw_values)
     steady = steady_columns(x_meas_nm.size, d.trim)
     lam = d.wavelength_nm
     shifts = np.linspace(-lam, lam, 241)
@@ -99,7 +99,7 @@ def plot_profile_fit(fit, path, title: str = "") -> None:
     distribution (measured mean ± its standard error over lines, model)."""
     from matplotlib.figure import Figure  # no pyplot: the caller's backend is left as it is
 
-    d = fit.data
+    d = fit.details["data"]
     x = np.arange(d.median_line.size) * d.pixel_nm
     model, shift = aligned_model_line(fit, x)
     fig = Figure(figsize=(7.5, 6.2), layout="constrained")
@@ -119,10 +119,10 @@ def plot_profile_fit(fit, path, title: str = "") -> None:
     levels = d.levels_nm
     err = d.stats[:, 1:].std(axis=0, ddof=1) / np.sqrt(d.n_lines) if d.n_lines > 1 else np.zeros(levels.size)
     ax.errorbar(levels, d.mean[1:], yerr=err, fmt="ko", ms=3, label=f"measured, mean over {d.n_lines} lines")
-    ax.plot(levels, fit.model_stats[1:], "r-", label="simulated (pixel noise added)")
+    ax.plot(levels, fit.details["model_stats"][1:], "r-", label="simulated (pixel noise added)")
     ax.set_xlabel("height (nm)")
     ax.set_ylabel("fraction of pixels at or below")
     ax.set_title(f"height distribution over whole periods of the steady part; λ measured {d.wavelength_nm:.2f} nm, "
-                 f"model {fit.model_stats[0]:.2f} nm", fontsize=9)
+                 f"model {fit.details['model_stats'][0]:.2f} nm", fontsize=9)
     ax.legend(loc="upper left", fontsize=7)
     fig.savefig(path, dpi=120)

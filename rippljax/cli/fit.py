@@ -20,9 +20,14 @@ import warnings
 
 from fitting import MeasurementError, fit, read_series, simulator_check
 from fitting.plot import plot_fit
+from fitting.result import strict_json
 
-from .common import InputError, check_output_path, fix_argument
+from .common import InputError, check_output_path, fix_argument, flag_message
 
+
+#: the fit's parameters (fitting.fit) spelled as this command's flags
+FIT_FLAGS = {"fix": "--fix", "pileup": "--pileup", "offset": "--offset-load", "method": "--method",
+             "n_starts": "--starts", "tau": "--tau"}
 
 #: Starting points of a fit, at most: each is optimised at once (vmap); 1000 already take minutes.
 MAX_STARTS = 1000
@@ -43,7 +48,8 @@ def add_parser(subparsers):
     p.add_argument("--offset-load", action="store_true",
                    help="load series: fit an offset load F_0 (N = n_F (F_N - F_0), N0 = u_F (F_N - F_0))")
     p.add_argument("--method", choices=["lm", "optimistix", "adam", "lbfgs"], default="lm",
-                   help="optimiser: Levenberg-Marquardt (own, default), optimistix LM, optax Adam or L-BFGS")
+                   help="optimiser: Levenberg-Marquardt (optimistix's, default; 'optimistix' is the same), "
+                        "optax Adam or L-BFGS")
     p.add_argument("--starts", type=int, default=None,
                    help="number of starting points [12; with --tau free: 3 starts of τ]")
     p.add_argument("--tau", type=_tau_argument, default=None, metavar="S|free",
@@ -160,8 +166,11 @@ def run(args) -> int:
         raise InputError(str(error)) from None
     caught = []
     with _quiet_libraries(caught):
-        result = fit(series, pileup=args.pileup, fix=list(args.fix), offset=args.offset_load, method=args.method,
-                     n_starts=args.starts, progress=not args.quiet, tau=args.tau)
+        try:
+            result = fit(series, pileup=args.pileup, fix=list(args.fix), offset=args.offset_load, method=args.method,
+                         n_starts=args.starts, progress=not args.quiet, tau=args.tau)
+        except ValueError as error:
+            raise InputError(flag_message(error, FIT_FLAGS | {"series": args.file})) from None
         if not result.converged and not args.allow_unconverged:
             sys.stderr.write(f"rippljax: error: {_not_converged_line(result)}\n")
             return NOT_CONVERGED
@@ -169,14 +178,14 @@ def run(args) -> int:
         if args.simulate_check:
             if not args.quiet:
                 sys.stderr.write("fit: simulating every row at the fitted parameters (one vmapped simulation) ...\n")
-            out["simulator_check"] = simulator_check(result, series)
+            out["simulator_check"] = strict_json(simulator_check(result, series))
         if args.plot:
             _write_plot(result, series, args.plot)
     out["warnings"] = caught
     if not result.converged:
         sys.stderr.write("rippljax: warning: the optimiser did not converge; result kept (--allow-unconverged)\n")
     if args.json:
-        print(json.dumps(out))
+        print(json.dumps(out, allow_nan=False))
         return 0
     print(f"{os.path.basename(args.file)}: {result.model.replace('_', ' ')}, {series.n_rows} rows, pile-up {args.pileup}"
           + (f", {out['onset']['no_ripple_rows']} without ripples" if out["onset"]["no_ripple_rows"] else ""))

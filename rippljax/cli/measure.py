@@ -366,6 +366,10 @@ def _measure_directory(args):
 FIT_PROFILE_LINES = 9 + (2 * 4 + 1) * (15 + 1)
 
 
+#: fit-profile's parameters (rippljax.afm.fit_profile, fitting.fit_profile_data) spelled as its flags
+FIT_PROFILE_FLAGS = {"fix": "--fix", "v_um_s": "--v", "pileup": "--pileup", "degree": "--line-degree"}
+
+
 def _check_fit_line(args, m, fixes):
     """With σ fixed the simulated line is the measured one in units of that σ: bound it before fitting."""
     if "sigma_nm" not in fixes:
@@ -404,7 +408,7 @@ def _fit_profile(args):
         result = fit_profile(m, v_um_s=args.v, fix=fixes, pileup=args.pileup, degree=args.line_degree,
                              source=str(args.path))
     except ValueError as error:
-        raise InputError(flag_message(error)) from None
+        raise InputError(flag_message(error, FIT_PROFILE_FLAGS | {"data": str(args.path)})) from None
     write_outputs([("--plot", args.plot,
                     lambda path: plot_profile_fit(result, path, title=os.path.basename(args.path)))])
     out = result.to_json()
