@@ -330,7 +330,7 @@ def _optimiser_record(runs, best, wall, n_starts, free_tau):
 
 
 def fit_viscoplastic(series, *, tau="free", pileup="1d", fix=None, offset=False, n_starts=3, max_iter=25,
-                     solver=None, progress=False, length_over_sigma=None):
+                     solver=None, progress=False, length_over_sigma=None) -> FitResult:
     """Fit a series with a viscoplastic τ through the simulator (see the module docstring).
 
     tau: "free" (fit τ) or a number of seconds (τ held there). Other arguments as

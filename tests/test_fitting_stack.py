@@ -103,3 +103,93 @@ def test_fit_profile_reports_convergence_on_a_small_synthetic_image():
     assert isinstance(data, fitting.profile.ProfileData) and data.stats.shape == (data.n_lines, 26)
     again = fitting.profile.fit_profile_data(data, v_um_s=10.0, fix={"k_N_m": 2.0, "sigma_nm": 50.0})
     assert again.values["N_nm_s"] == pytest.approx(result.values["N_nm_s"], rel=1e-9)
+
+
+# ---------------------------------------------------------------- one driver, one result, short functions
+def test_one_levenberg_marquardt_in_the_tree():
+    """The damped Gauss-Newton solve is written once (fitting/driver.py, the host problems' loop); the
+    traceable problems use optimistix's."""
+    import re
+
+    found = []
+    for path in sorted(list((ROOT / "fitting").glob("*.py")) + list((ROOT / "rippljax").rglob("*.py"))):
+        text = path.read_text()
+        if re.search(r"linalg\.solve\([^)]*mu\b", text) or re.search(r"def \w*(levenberg|marquardt)\w*\(", text):
+            found.append(path.relative_to(ROOT).as_posix())
+    assert found == ["fitting/driver.py"], found
+    driver = (ROOT / "fitting" / "driver.py").read_text()
+    assert "optx.LevenbergMarquardt" in driver and "optax.adam" in driver and "optax.lbfgs" in driver
+
+
+def test_no_function_in_fitting_over_80_lines():
+    exempt = {"measurements.py"}  # the series readers, changed by the input-check work (issue 21) beside this
+    for path in sorted((ROOT / "fitting").glob("*.py")):
+        if path.name in exempt:
+            continue
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)):
+                assert node.end_lineno - node.lineno + 1 <= 80, (path.name, node.name)
+
+
+def test_every_fit_returns_the_one_result_type():
+    import fitting.master_fit
+    import fitting.profile
+    import fitting.viscoplastic
+
+    for fn in (fitting.fit, fitting.master_fit.fit_master, fitting.viscoplastic.fit_viscoplastic,
+               fitting.profile.fit_profile_data):
+        assert fn.__annotations__["return"] in ("FitResult", fitting.FitResult), fn.__name__
+    assert not hasattr(fitting.profile, "ProfileFit")
+
+
+def test_viscoplastic_stencil_across_the_onset_has_no_value_and_no_warning():
+    """A stencil point without ripples has A = 0 (ln A = -inf): the difference is NaN, not -inf - (-inf)."""
+    import warnings
+
+    from fitting.viscoplastic import FD_STEP, stencil_derivative
+
+    plus = np.array([[np.log(2.0), -np.inf, np.nan], [1.0, 2.0, 3.0]])
+    minus = np.array([[np.log(1.0), -np.inf, 0.5], [0.5, -np.inf, 3.0]])
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", RuntimeWarning)
+        d = stencil_derivative(plus, minus)
+    assert d[0, 0] == pytest.approx(np.log(2.0) / (2 * FD_STEP), rel=1e-15)
+    assert np.isnan(d[0, 1]) and np.isnan(d[0, 2]) and np.isnan(d[1, 1])
+    assert d[1, 0] == 0.5 / (2 * FD_STEP) and d[1, 2] == 0.0
+
+
+def test_fit_json_is_strict_where_a_number_is_not_finite():
+    import json
+
+    series = fitting.read_series(ROOT / "data" / "synthetic_load_series_noisefree.csv")
+    r = fitting.fit(series, fix={"k": 3.0}, n_starts=2)
+    r.chi2 = float("inf")
+    r.optimiser["predicted_chi2_decrease"] = float("inf")
+    r.rows["wavelength_model_nm"] = np.full(series.n_rows, np.nan)
+    out = r.to_json()
+    text = json.dumps(out, allow_nan=False)  # raises on NaN / Infinity
+    assert "Infinity" not in text and "NaN" not in text
+    assert out["chi2"] is None and out["chi2_dof"] is None and out["optimizer"]["predicted_chi2_decrease"] is None
+    assert all(row["wavelength_model_nm"] is None for row in out["rows"])
+    assert out["u_F_J_s_per_nN"]["value"] == pytest.approx(1.2e-15, rel=1e-3)
+
+
+def _profile_data(**change):
+    data = dict(stats=np.ones((3, 26)), noise_nm=0.1, line_length_nm=4000.0, pixel_nm=10.0, trim=0.2, degree=1,
+                wavelength_nm=300.0, amplitude_nm=1.0, wavelength_err_nm=1.0, single_line_lambda_err_nm=None,
+                median_line=np.zeros(400), window_nm=(800.0, 3200.0), levels_nm=np.linspace(-1, 1, 25))
+    return fitting.ProfileData(**(data | change))
+
+
+@pytest.mark.parametrize("kwargs, name", [
+    ({"data": "image.gwy"}, "data"), ({"v_um_s": -1.0}, "v_um_s"), ({"v_um_s": float("nan")}, "v_um_s"),
+    ({"v_um_s": True}, "v_um_s"), ({"v_um_s": "10"}, "v_um_s"), ({"pileup": "2d"}, "pileup"),
+    ({"max_iter": -1}, "max_iter"), ({"max_iter": 1.5}, "max_iter"), ({"source": 3}, "source"),
+    ({"fix": {"k": 0.0}}, "fix"), ({"fix": {"tau": 1.0}}, "fix"),
+    ({"data": _profile_data(stats=np.ones((0, 26)))}, "data"),
+])
+def test_fit_profile_data_checks_its_arguments_at_the_door(kwargs, name):
+    args = {"data": _profile_data(), "v_um_s": 10.0} | kwargs
+    with pytest.raises(ValueError, match=f"^{name}: ") as info:
+        fitting.fit_profile_data(**args)
+    assert "--" not in str(info.value)
