@@ -40,6 +40,8 @@ def run_once(checkout: pathlib.Path) -> dict:
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("baseline", type=pathlib.Path, help="a checkout of the baseline commit")
+    parser.add_argument("--this", type=pathlib.Path, default=ROOT,
+                        help="the checkout measured against the baseline [this one]")
     parser.add_argument("--rounds", type=int, default=3)
     parser.add_argument("--label-baseline", default="baseline")
     parser.add_argument("--output-dir", type=pathlib.Path, default=benchlib.RESULTS)
@@ -47,7 +49,7 @@ def main(argv=None):
     machine = benchlib.machine_info()
     runs = {"baseline": [], "this": []}
     for i in range(args.rounds):
-        order = (("baseline", args.baseline), ("this", ROOT))
+        order = (("baseline", args.baseline), ("this", args.this))
         for name, checkout in (order if i % 2 == 0 else order[::-1]):
             runs[name].append(run_once(checkout.resolve()))
             print(f"round {i + 1}: {name} done", flush=True)
