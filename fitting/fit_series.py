@@ -8,45 +8,12 @@ before any computation, and a bad one is a ValueError naming the parameter.
 
 from __future__ import annotations
 
-import numpy as np
-
-from rippljax.master import MasterCurves
-
-from .driver import check_method
-from .master_fit import fit_master
+from .master_fit import check_arguments, fit_master
 from .measurements import Series
 from .result import FitResult
 from .viscoplastic import fit_viscoplastic
 
 __all__ = ["FitResult", "fit"]
-
-
-def _check_flag(name, value):
-    if not isinstance(value, (bool, np.bool_)):
-        raise ValueError(f"{name}: expected True or False, got {value!r}")
-
-
-def check_arguments(series, pileup, offset, method, n_starts, progress, curves, tau) -> None:
-    """ValueError naming the parameter for each argument of :func:`fit` that cannot be fitted with."""
-    if not isinstance(series, Series):
-        raise ValueError(f"series: expected a fitting.Series (fitting.read_series), got {type(series).__name__}")
-    if pileup not in ("1d", "3d"):
-        raise ValueError(f"pileup: expected 1d or 3d, got {pileup!r}")
-    _check_flag("offset", offset)
-    _check_flag("progress", progress)
-    check_method(method)
-    if n_starts is not None and (isinstance(n_starts, (bool, np.bool_)) or not isinstance(n_starts, (int, np.integer))
-                                 or n_starts < 1):
-        raise ValueError(f"n_starts: must be an integer >= 1, got {n_starts!r}")
-    if curves is not None and not isinstance(curves, MasterCurves):
-        raise ValueError(f"curves: expected rippljax.MasterCurves, got {type(curves).__name__}")
-    if tau is not None and method != "lm":
-        raise ValueError(f"method: a fit with tau runs the driver's host Levenberg-Marquardt through the simulator "
-                         f"(method 'lm'); got {method!r}")
-    if tau is not None and curves is not None:
-        raise ValueError("curves: a fit with tau goes through the simulator, not master curves")
-    if int(np.sum(series.rippled)) < 1:
-        raise ValueError("series: no rippled row to fit (every row is below the onset)")
 
 
 def fit(series: Series, *, pileup="1d", fix=None, offset=False, method="lm", n_starts=None,

@@ -38,12 +38,40 @@ def line_length_over_sigma(wavelength_over_sigma, minimum=400.0, maximum=6400.0)
     return L
 
 
+def _check_rows(**columns):
+    """ValueError naming the column unless every one is positive, finite and broadcasts to the rows of v."""
+    n = np.size(columns["v_um_s"])
+    for name, x in columns.items():
+        try:
+            a = np.asarray(x, dtype=float)
+        except (TypeError, ValueError):
+            raise ValueError(f"{name}: expected numbers, got {x!r}") from None
+        if a.dtype == bool or np.asarray(x).dtype == bool:
+            raise ValueError(f"{name}: expected numbers, got booleans")
+        if a.size == 0 or a.ndim > 1 or a.size not in (1, n):
+            raise ValueError(f"{name}: expected one value or one per row ({n}), got shape {a.shape}")
+        if not np.all(np.isfinite(a)) or np.any(a <= 0):
+            raise ValueError(f"{name}: every value must be positive and finite, got {a}")
+
+
 def simulate_series(N_nm_s, N0_J_s, k_N_m, sigma_nm, v_um_s, *, pileup="1d", length_over_sigma=400.0,
                     solver=None, progress=False, tau_s=None) -> SeriesSimulation:
     """Simulate one line per row (arrays of equal length; σ must be one value) through the batch driver.
 
     tau_s: a viscoplastic τ (s) for every row (each row's vτ/σ then follows its v), or None.
     """
+    _check_rows(N_nm_s=N_nm_s, N0_J_s=N0_J_s, k_N_m=k_N_m, sigma_nm=sigma_nm, v_um_s=v_um_s)
+    if np.unique(np.asarray(sigma_nm, float)).size != 1:
+        raise ValueError(f"sigma_nm: one value for the whole series, got {np.unique(np.asarray(sigma_nm, float))}")
+    if pileup not in ("1d", "3d"):
+        raise ValueError(f"pileup: expected 1d or 3d, got {pileup!r}")
+    if isinstance(length_over_sigma, (bool, np.bool_)) or not (np.ndim(length_over_sigma) == 0
+                                                             and np.isfinite(length_over_sigma)
+                                                             and float(length_over_sigma) > 0):
+        raise ValueError(f"length_over_sigma: must be a positive number of sigma, got {length_over_sigma!r}")
+    if tau_s is not None and (isinstance(tau_s, (bool, np.bool_)) or np.ndim(tau_s) != 0 or not np.isfinite(tau_s)
+                              or float(tau_s) <= 0):
+        raise ValueError(f"tau_s: must be a positive number of seconds or None, got {tau_s!r}")
     sigma = float(np.asarray(sigma_nm).reshape(-1)[0])
     n = np.size(v_um_s)
 

@@ -47,6 +47,7 @@ from rippljax.model import groups
 
 from .driver import report, solve_host
 from .master_fit import fit_master
+from .measurements import Series
 from .models import canonical_fixes, canonical_name, check_within_bounds, model_for
 from .result import FitResult
 from .simulator import line_length_over_sigma
@@ -153,6 +154,8 @@ def _data(series):
 
 def _check_arguments(series, tau, pileup, n_starts, max_iter, length_over_sigma):
     """ValueError naming the parameter for every argument :func:`fit_viscoplastic` cannot fit with."""
+    if not isinstance(series, Series):
+        raise ValueError(f"series: expected a fitting.Series (fitting.read_series), got {type(series).__name__}")
     if pileup not in ("1d", "3d"):
         raise ValueError(f"pileup: expected 1d or 3d, got {pileup!r}")
     if isinstance(tau, str):

@@ -193,3 +193,20 @@ def test_fit_profile_data_checks_its_arguments_at_the_door(kwargs, name):
     with pytest.raises(ValueError, match=f"^{name}: ") as info:
         fitting.fit_profile_data(**args)
     assert "--" not in str(info.value)
+
+
+@pytest.mark.parametrize("change, name", [
+    ({"N_nm_s": -1.0}, "N_nm_s"), ({"N0_J_s": float("nan")}, "N0_J_s"), ({"k_N_m": [1.0, 2.0]}, "k_N_m"),
+    ({"sigma_nm": [40.0, 50.0, 60.0]}, "sigma_nm"), ({"v_um_s": []}, "v_um_s"), ({"v_um_s": [True, False, True]}, "v_um_s"),
+    ({"pileup": "2d"}, "pileup"), ({"length_over_sigma": 0.0}, "length_over_sigma"), ({"tau_s": -1.0}, "tau_s"),
+])
+def test_simulate_series_checks_its_arguments_at_the_door(change, name):
+    args = {"N_nm_s": 100.0, "N0_J_s": 1e-12, "k_N_m": 2.0, "sigma_nm": 50.0, "v_um_s": [1.0, 2.0, 3.0]} | change
+    with pytest.raises(ValueError, match=f"^{name}: "):
+        fitting.simulate_series(**args)
+
+
+def test_the_fits_refuse_what_is_not_a_series():
+    for fn in (fitting.fit, fitting.fit_viscoplastic, fitting.master_fit.fit_master):
+        with pytest.raises(ValueError, match="^series: expected a fitting.Series"):
+            fn([[530.0, 10.0, 232.0]])
