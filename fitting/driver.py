@@ -1,21 +1,30 @@
 """The least-squares driver: every fit of this package is a residual problem, solved here.
 
-Two kinds of residual problem, one driver:
+One Levenberg-Marquardt (:func:`levenberg_marquardt`) solves both kinds of residual problem, from
+a batch of starts at once: a host loop over batched evaluations ``evaluate(X) -> (R, J, aux)``
+(whitened residuals and their Jacobian at every start), each start damped, accepted and stopped
+on its own.
 
 - **Traceable** problems (:class:`fitting.problem.Problem`, the master curves): residuals r(z) in
-  the unconstrained z of the bounded log space, a JAX function, the Jacobian by AD.
-  :func:`solve` runs a method from every start at once (``vmap``):
+  the unconstrained z of the bounded log space, a JAX function; the evaluation is one compiled
+  call for all starts (``vmap``), the Jacobian by AD. :func:`solve` runs a method on them:
 
-  - ``"lm"`` and ``"optimistix"``: ``optimistix.LevenbergMarquardt`` (trust region, QR);
+  - ``"lm"`` (default): :func:`levenberg_marquardt`;
+  - ``"optimistix"``: ``optimistix.LevenbergMarquardt`` (trust region, QR, a compiled loop);
   - ``"adam"``: ``optax.adam`` on χ² = |r|²;
   - ``"lbfgs"``: ``optax.lbfgs`` (zoom line search) on χ².
 
 - **Host** problems (the simulator fitted through the batch driver: ``fitting.viscoplastic``,
   ``fitting.profile``): residuals and a central finite-difference Jacobian
   (:func:`central_difference`, every stencil point in one batched call) evaluated outside JAX's
-  tracing, ``evaluate(x) -> (r, J, aux)``. :func:`solve_host` runs Levenberg-Marquardt on them in a
-  host loop: optimistix's loop is traced and compiled, and these residuals are batches of
-  simulations whose layout the batch driver picks per call.
+  tracing, ``evaluate(x) -> (r, J, aux)``; :func:`solve_host` runs :func:`levenberg_marquardt`
+  from one start, with the looser stop a finite-difference Jacobian allows.
+
+The default is this package's Levenberg-Marquardt, not optimistix's, because optimistix's does not
+converge on a named case: the load series with an offset load (``fit(load, fix={"k": 3},
+offset=True)`` on data/synthetic_load_series.csv, F_0 at its lower bound) stops after its 256 steps
+with a Gauss-Newton step still worth 0.40 in χ² (``converged: false``), where this one converges in
+tens of iterations (docs/sections/fitting.md gives the figures).
 
 Whether a result converged is decided the same way for every method, by the Gauss-Newton test
 of :mod:`fitting.uncertainty` (:func:`convergence`).
@@ -35,11 +44,11 @@ import optax
 
 from .uncertainty import RTOL_FINITE_DIFFERENCE, converged, gauss_newton_decrease, rtol_for
 
-#: methods of :func:`solve` (``"lm"`` is optimistix's Levenberg-Marquardt, ``"optimistix"`` its other name)
+#: methods of :func:`solve`
 METHODS = ("lm", "optimistix", "adam", "lbfgs")
 #: what each method reports as ``optimizer.method``
-METHOD_NAMES = {"lm": "optimistix_levenberg_marquardt", "optimistix": "optimistix_levenberg_marquardt",
-                "adam": "adam", "lbfgs": "lbfgs"}
+METHOD_NAMES = {"lm": "levenberg_marquardt", "optimistix": "optimistix_levenberg_marquardt", "adam": "adam",
+                "lbfgs": "lbfgs"}
 
 
 class Solution(NamedTuple):
@@ -77,7 +86,7 @@ def optimistix_lm(problem, z0, *, max_steps=256, rtol=1e-10, atol=1e-10, progres
     """``optimistix.LevenbergMarquardt`` from each row of ``z0`` (vmapped)."""
     z, c, n = _optimistix_batch(problem, jnp.asarray(z0), max_steps, rtol, atol)
     report(progress, f"fit: optimistix LM: best chi2 = {float(jnp.min(c)):.6g}")
-    return Solution(np.asarray(z), np.asarray(c), np.asarray(n), METHOD_NAMES["lm"])
+    return Solution(np.asarray(z), np.asarray(c), np.asarray(n), METHOD_NAMES["optimistix"])
 
 
 def _converged_at(history, rtol=1e-6):
@@ -160,21 +169,151 @@ def check_method(method):
 def solve(problem, z0, method="lm", progress=False) -> Solution:
     """Minimise the traceable ``problem``'s χ² from every row of ``z0`` with ``method`` (:data:`METHODS`)."""
     check_method(method)
-    if method in ("lm", "optimistix"):
+    if method == "lm":
+        return traceable_lm(problem, z0, progress=progress)
+    if method == "optimistix":
         return optimistix_lm(problem, z0, progress=progress)
     if method == "adam":
         return adam(problem, z0, progress=progress)
     return lbfgs(problem, z0, progress=progress)
 
 
-class Convergence(NamedTuple):
-    converged: np.ndarray  # (starts,) bool: the Gauss-Newton test of fitting.uncertainty passes
-    decrease: np.ndarray  # (starts,) χ² decrease a Gauss-Newton step from the result would give
+# --------------------------------------------------------------------------- the one Levenberg-Marquardt
+class LMResult(NamedTuple):
+    """Per start: the result and the whitened residuals, Jacobian and auxiliary output there."""
+
+    x: np.ndarray  # (S, P)
+    r: np.ndarray  # (S, D)
+    J: np.ndarray  # (S, D, P)
+    aux: list  # (S,) the evaluation's auxiliary output of each start
+    chi2: np.ndarray  # (S,)
+    iterations: np.ndarray  # (S,) iterations until the start stopped
+    stop: list  # (S,) why each start stopped
 
 
+def marquardt_step(H, g, mu):
+    """The damped Gauss-Newton step −(H + μ·diag(D))⁻¹ g, D = diag(H) + 1e-12·(1 + max diag H)."""
+    d = np.diag(H)
+    D = d + 1e-12 * (1.0 + np.max(d))
+    return np.linalg.solve(H + mu * np.diag(D), -g)
+
+
+def _chi2_of(r):
+    return float(np.sum(r**2)) if np.all(np.isfinite(r)) else math.inf
+
+
+class _Starts:
+    """The loop's state, one row per start."""
+
+    def __init__(self, evaluate, X0, mu):
+        self.evaluate = evaluate
+        self.x = np.array(X0, float)
+        self.r, self.J, self.aux = evaluate(self.x)
+        self.chi = np.array([_chi2_of(r) for r in self.r])
+        S = self.x.shape[0]
+        self.mu = np.full(S, float(mu))
+        self.active = np.ones(S, bool) if self.x.shape[1] else np.zeros(S, bool)
+        self.iterations = np.zeros(S, int)
+        self.stop = ["no free parameters" if not self.x.shape[1] else "" for _ in range(S)]
+
+    def damped_tries(self, max_step, tries):
+        """Up to ``tries`` damped steps of every active start, μ tenfold after each rejected one; the
+        accepted steps, their evaluation and χ² (per start; None where none was accepted)."""
+        S = self.x.shape[0]
+        A = [self.J[i].T @ self.J[i] for i in range(S)]
+        g = [self.J[i].T @ self.r[i] for i in range(S)]
+        pending, accepted = self.active.copy(), [None] * S
+        for _ in range(tries):
+            if not pending.any():
+                break
+            steps = np.zeros_like(self.x)
+            for i in np.flatnonzero(pending):
+                steps[i] = np.clip(marquardt_step(A[i], g[i], self.mu[i]), -max_step, max_step)
+            R, Jt, aux = self.evaluate(self.x + steps)
+            for i in np.flatnonzero(pending):
+                chi_t = _chi2_of(R[i])
+                if chi_t <= self.chi[i]:
+                    accepted[i] = (steps[i], R[i], Jt[i], aux[i], chi_t)
+                    pending[i] = False
+                else:
+                    self.mu[i] *= 10.0
+        return accepted
+
+
+def levenberg_marquardt(evaluate, X0, *, max_iter=15, mu=1e-3, max_step=0.5, tries=3, chi2_rtol=1e-5,
+                        chi2_atol=1e-2, step_atol=1e-5, patience=None, progress=None) -> LMResult:
+    """Levenberg-Marquardt from every row of ``X0`` (S starts × P parameters) at once.
+
+    ``evaluate(X)`` maps (S, P) to whitened residuals R (S, D), their Jacobian J (S, D, P) and an
+    auxiliary output per start. Marquardt's diagonal damping (:func:`marquardt_step`), each step
+    component clipped to ±``max_step``; a rejected step raises a start's μ tenfold (at most ``tries``
+    times per iteration), an accepted one lowers it tenfold (to at least 1e-7). A start stops when
+    its χ² moves by less than max(``chi2_atol``, ``chi2_rtol``·χ²) or its step is below
+    ``step_atol``, when no step is accepted, or after ``max_iter`` iterations; with ``patience`` the
+    loop also ends once the best start has stopped and the best χ² has not improved for that many
+    iterations. ``progress(iteration, chi2, active)``: called after every iteration.
+    """
+    st = _Starts(evaluate, X0, mu)
+    best, since = np.inf, 0
+    for it in range(1, max_iter + 1):
+        if not st.active.any():
+            break
+        accepted = st.damped_tries(max_step, tries)
+        for i in np.flatnonzero(st.active):
+            st.iterations[i] = it
+            if accepted[i] is None:
+                st.active[i], st.stop[i] = False, "no step lowered chi2"
+                continue
+            step, st.r[i], st.J[i], st.aux[i], chi_t = accepted[i]
+            st.x[i] = st.x[i] + step
+            small = st.chi[i] - chi_t <= max(chi2_atol, chi2_rtol * st.chi[i]) or np.max(np.abs(step)) < step_atol
+            st.chi[i] = chi_t
+            st.mu[i] = max(st.mu[i] / 10.0, 1e-7)
+            if small:
+                st.active[i], st.stop[i] = False, "chi2 or step below tolerance"
+        if progress is not None:
+            progress(it, st.chi, st.active)
+        b = int(np.argmin(st.chi))
+        since = 0 if st.chi[b] < best * (1 - 1e-10) else since + 1
+        best = min(best, float(st.chi[b]))
+        if patience is not None and not st.active[b] and since >= patience:
+            break
+    for i in np.flatnonzero(st.active):
+        st.stop[i] = f"{max_iter} iterations"
+    return LMResult(st.x, st.r, st.J, st.aux, st.chi, st.iterations, st.stop)
+
+
+# --------------------------------------------------------------------------- traceable problems through it
 @jax.jit
 def _residuals_and_jacobian(problem, z):
     return jax.vmap(lambda x: (problem.residuals_z(x), jax.jacfwd(problem.residuals_z)(x)))(z)
+
+
+#: the stop of :func:`levenberg_marquardt` on a traceable problem (an exact Jacobian: to rounding)
+TRACEABLE_LM = {"max_iter": 200, "mu": 1e-2, "max_step": math.inf, "tries": 3, "chi2_rtol": 1e-12,
+                "chi2_atol": 1e-12, "step_atol": 0.0, "patience": 15}
+
+
+def traceable_lm(problem, z0, *, progress=False) -> Solution:
+    """:func:`levenberg_marquardt` on a traceable problem from each row of ``z0``: residuals and AD Jacobian
+    of all starts in one compiled call per iteration."""
+
+    def evaluate(Z):
+        R, J = _residuals_and_jacobian(problem, jnp.asarray(Z))
+        return np.array(R, float), np.array(J, float), [None] * Z.shape[0]
+
+    def show(it, chi, active):
+        if it == 1 or it % 10 == 0 or not active.any():
+            report(progress, f"fit: LM iteration {it:3d}: best chi2 = {float(np.min(chi)):.6g} "
+                             f"({int((~active).sum())}/{active.size} starts converged)")
+
+    out = levenberg_marquardt(evaluate, np.asarray(z0, float), progress=show, **TRACEABLE_LM)
+    return Solution(out.x, out.chi2, out.iterations, METHOD_NAMES["lm"])
+
+
+class Convergence(NamedTuple):
+    converged: np.ndarray  # (starts,) bool: the Gauss-Newton test of fitting.uncertainty passes
+    decrease: np.ndarray  # (starts,) χ² decrease a Gauss-Newton step from the result would give
 
 
 def convergence(problem, z) -> Convergence:
@@ -186,7 +325,7 @@ def convergence(problem, z) -> Convergence:
     return Convergence(np.array([converged(d) for d in dec]), dec)
 
 
-# --------------------------------------------------------------------------- host problems
+# --------------------------------------------------------------------------- host problems through it
 class HostSolution(NamedTuple):
     x: np.ndarray  # parameters at the result
     r: np.ndarray  # whitened residuals there
@@ -214,57 +353,20 @@ def central_difference(batch, x, h):
     return F[0], aux[0], J
 
 
-def marquardt_step(H, g, mu):
-    """The damped Gauss-Newton step −(H + μ·diag(D))⁻¹ g, D = diag(H) + 1e-12·(1 + max diag H)."""
-    d = np.diag(H)
-    D = d + 1e-12 * (1.0 + np.max(d))
-    return np.linalg.solve(H + mu * np.diag(D), -g)
-
-
-def _chi2_of(r):
-    return float(np.sum(r**2)) if np.all(np.isfinite(r)) else math.inf
-
-
-def _damped_try(evaluate, x, J, r, chi, mu, max_step, tries):
-    """Up to ``tries`` damped steps from ``x``, μ tenfold after each rejected one: (accepted, step, eval, χ², μ)."""
-    A, g = J.T @ J, J.T @ r
-    for _ in range(tries):
-        step = np.clip(marquardt_step(A, g, mu), -max_step, max_step)
-        trial = evaluate(x + step)
-        chi_t = _chi2_of(trial[0])
-        if chi_t <= chi:
-            return True, step, trial, chi_t, mu
-        mu *= 10.0
-    return False, None, None, chi, mu
-
-
 def solve_host(evaluate, x0, *, max_iter=15, mu=1e-3, max_step=0.5, tries=3, rtol=None,
                chi2_rtol=1e-5, chi2_atol=1e-2, step_atol=1e-5) -> HostSolution:
-    """Levenberg-Marquardt in a host loop on a host problem, ``evaluate(x) -> (r, J, aux)``.
-
-    Marquardt's diagonal damping (:func:`marquardt_step`), each component clipped to ±``max_step``; a
-    rejected step raises μ tenfold (at most ``tries`` times per iteration), an accepted one lowers it
-    tenfold. Stops when χ² moves by less than max(``chi2_atol``, ``chi2_rtol``·χ²), the step is below
-    ``step_atol``, no step is accepted, or after ``max_iter`` iterations; then reports the Gauss-Newton
-    convergence test at the result (``rtol``: the Jacobian's accuracy, default
-    :data:`fitting.uncertainty.RTOL_FINITE_DIFFERENCE`).
-    """
+    """:func:`levenberg_marquardt` on a host problem from one start, ``evaluate(x) -> (r, J, aux)``; then the
+    Gauss-Newton convergence test at the result (``rtol``: the Jacobian's accuracy, default
+    :data:`fitting.uncertainty.RTOL_FINITE_DIFFERENCE`)."""
     rtol = RTOL_FINITE_DIFFERENCE if rtol is None else rtol
-    x = np.asarray(x0, float)
-    r, J, aux = evaluate(x)
-    chi = _chi2_of(r)
-    it, stop = 0, "no free parameters" if x.size == 0 else f"{max_iter} iterations"
-    for it in range(1, max_iter + 1) if x.size else ():
-        accepted, step, trial, chi_t, mu = _damped_try(evaluate, x, J, r, chi, mu, max_step, tries)
-        if not accepted:
-            stop = "no step lowered chi2"
-            break
-        x, (r, J, aux) = x + step, trial
-        small = chi - chi_t <= max(chi2_atol, chi2_rtol * chi) or np.max(np.abs(step)) < step_atol
-        chi = chi_t
-        mu = max(mu / 10.0, 1e-7)
-        if small:
-            stop = "chi2 or step below tolerance"
-            break
+
+    def batch(X):
+        r, J, aux = evaluate(X[0])
+        return np.asarray(r, float)[None], np.asarray(J, float)[None], [aux]
+
+    out = levenberg_marquardt(batch, np.asarray(x0, float)[None], max_iter=max_iter, mu=mu, max_step=max_step,
+                              tries=tries, chi2_rtol=chi2_rtol, chi2_atol=chi2_atol, step_atol=step_atol)
+    x, r, J = out.x[0], out.r[0], out.J[0]
     dec = gauss_newton_decrease(J, r, rtol) if x.size else 0.0
-    return HostSolution(x, r, J, aux, chi, it, converged(dec), dec, stop)
+    return HostSolution(x, r, J, out.aux[0], float(out.chi2[0]), int(out.iterations[0]), converged(dec), dec,
+                        out.stop[0])

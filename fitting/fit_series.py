@@ -21,8 +21,8 @@ def fit(series: Series, *, pileup="1d", fix=None, offset=False, method="lm", n_s
     """Fit a series (see the module docstring and docs/sections/fitting.md).
 
     fix: {name: value} in the parameters' units (short names k, N0, sigma, ... accepted).
-    method: "lm" (Levenberg-Marquardt, optimistix's; "optimistix" is its other name), "adam" or
-    "lbfgs" (optax's), all on the same residual problem.
+    method: "lm" (the driver's Levenberg-Marquardt, default), "optimistix" (optimistix's), "adam" or
+    "lbfgs" (optax's), all on the same residual problem (:mod:`fitting.driver`).
     n_starts: starting points (default 12; with τ, the τ starts: default 3).
     tau: None for the paper's constant rate (the master curves); a viscoplastic τ in
     seconds, held fixed, or "free" to fit it: then the series goes through the

@@ -48,8 +48,8 @@ def add_parser(subparsers):
     p.add_argument("--offset-load", action="store_true",
                    help="load series: fit an offset load F_0 (N = n_F (F_N - F_0), N0 = u_F (F_N - F_0))")
     p.add_argument("--method", choices=["lm", "optimistix", "adam", "lbfgs"], default="lm",
-                   help="optimiser: Levenberg-Marquardt (optimistix's, default; 'optimistix' is the same), "
-                        "optax Adam or L-BFGS")
+                   help="optimiser: Levenberg-Marquardt (the fitting driver's, default), optimistix's "
+                        "Levenberg-Marquardt, optax Adam or L-BFGS")
     p.add_argument("--starts", type=int, default=None,
                    help="number of starting points [12; with --tau free: 3 starts of τ]")
     p.add_argument("--tau", type=_tau_argument, default=None, metavar="S|free",
