@@ -11,7 +11,7 @@ library), measure -> fit of the SYNTHETIC directory, and the viscoplastic fits (
 minutes each). A refactor of the fitting layer is checked by recording before and after and
 comparing: every fitted number (values, errors, derived quantities, χ², the model's rows, the
 fit-profile model statistics) must agree to ``--rtol``; the optimiser's own record (iterations,
-wall time) is reported, not compared.
+wall time) and the leaves of :data:`REPORTED_ONLY` are reported, not compared.
 """
 
 from __future__ import annotations
@@ -228,7 +228,19 @@ def _differs(a, b, rtol):
 
 #: leaves whose magnitude is rounding noise of an exact zero (a singular value of an exact symmetry, a
 #: correlation with a parameter at machine-zero, the onset penalty of rows far from the onset): compared absolutely against this
-ABS_FLOOR = {"singular_values": 1e-6, "correlation": 1e-6, "penalty_chi2": 1e-12}
+ABS_FLOOR = {"singular_values": 1e-6, "correlation": 1e-6, "chi2": 1e-12}
+#: leaves reported but not held to ``--rtol``: the onset hinge's penalty (a diagnostic, not a fitted
+#: number: at a row the hinge holds it is steep, and any two optimisers stopping at rounding give it
+#: a few 1e-5 apart), and the model's F_L,max of a fit whose k the data leave undetermined (it follows
+#: the arbitrary split of the N0/k pair)
+REPORTED_ONLY = ("penalty_chi2",)
+
+
+def _reported_only(case_json, key):
+    if any(part in key for part in REPORTED_ONLY):
+        return True
+    k = case_json.get("k_N_m")
+    return "lateral_force_max_model_nN" in key and isinstance(k, dict) and k.get("value") is None
 
 
 def compare(before, after, rtol):
@@ -240,7 +252,7 @@ def compare(before, after, rtol):
             failed.append(case)
             continue
         la, lb = dict(_leaves(a[case])), dict(_leaves(b[case]))
-        worst, where = 0.0, ""
+        worst, where, aside = 0.0, "", 0.0
         for key in sorted(set(la) | set(lb)):
             if key not in la or key not in lb:
                 worst, where = math.inf, f"{key} only {'before' if key in la else 'after'}"
@@ -249,7 +261,9 @@ def compare(before, after, rtol):
             floor = next((f for part, f in ABS_FLOOR.items() if part in key), None)
             if floor is not None and d and max(abs(float(la[key] or 0)), abs(float(lb[key] or 0))) < floor:
                 d = 0.0
-            if d > worst:
+            if _reported_only(a[case], key):
+                aside = max(aside, d)
+            elif d > worst:
                 worst, where = d, f"{key}: {la[key]!r} -> {lb[key]!r}"
         worst_all = max(worst_all, worst)
         status = "ok" if worst <= rtol else "MOVED"
@@ -257,6 +271,7 @@ def compare(before, after, rtol):
             failed.append(case)
         ta, tb = a[case].get("_seconds", float("nan")), b[case].get("_seconds", float("nan"))
         print(f"{status:5s} {case:36s} max rel {worst:.2e}  ({ta:.1f} s -> {tb:.1f} s){'  ' + where if worst > 0 else ''}"
+              + (f"  [not compared: {aside:.1e}]" if aside else "")
               + (f"  warnings before {a[case]['_warnings']}" if a[case].get("_warnings") else "")
               + (f"  warnings after {b[case]['_warnings']}" if b[case].get("_warnings") else ""))
     print(f"{len(a)} cases, worst relative change {worst_all:.2e}; {len(failed)} beyond {rtol:g}: {failed}")

@@ -21,10 +21,8 @@ on its own.
   from one start, with the looser stop a finite-difference Jacobian allows.
 
 The default is this package's Levenberg-Marquardt, not optimistix's, because optimistix's does not
-converge on a named case: the load series with an offset load (``fit(load, fix={"k": 3},
-offset=True)`` on data/synthetic_load_series.csv, F_0 at its lower bound) stops after its 256 steps
-with a Gauss-Newton step still worth 0.40 in χ² (``converged: false``), where this one converges in
-tens of iterations (docs/sections/fitting.md gives the figures).
+converge on a named case, the load series with an offset load whose F_0 sits at its lower bound
+(data/synthetic_load_series.csv with k fixed), where this one does (docs/sections/fitting.md).
 
 Whether a result converged is decided the same way for every method, by the Gauss-Newton test
 of :mod:`fitting.uncertainty` (:func:`convergence`).

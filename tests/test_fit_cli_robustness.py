@@ -160,3 +160,18 @@ def test_library_warnings_and_logs_stay_off_stderr(capsys, monkeypatch):
     assert json.loads(out)["warnings"] == ["RuntimeWarning: overflow encountered in exp"]
     code, out, err = run(capsys, LOAD_NOISEFREE, "--fix", "k=3", "--quiet")
     assert code == 0 and err == "" and "numerical warnings: 1" in out and "converged" in out
+
+
+def test_the_named_case_where_optimistix_does_not_converge():
+    """docs/sections/fitting.md: on the load series with an offset load (k fixed, F_0 at its lower bound)
+    optimistix's Levenberg-Marquardt stops after its 256 steps with a Gauss-Newton step still worth 0.40
+    in χ²; the driver's converges, at the same optimum to 1e-6 where both agree (F_0 at the bound)."""
+    series = fitting.read_series(DATA / "synthetic_load_series.csv")
+    ours = fitting.fit(series, fix={"k": 3.0}, offset=True)
+    theirs = fitting.fit(series, fix={"k": 3.0}, offset=True, method="optimistix")
+    assert ours.converged and ours.optimiser["predicted_chi2_decrease"] < 1e-10
+    assert not theirs.converged and theirs.optimiser["iterations"] == 256
+    assert abs(theirs.optimiser["predicted_chi2_decrease"] - 0.40) <= 0.005
+    lo = 1e-3 * float(series.F_N_nN.min())
+    assert lo == pytest.approx(0.4)
+    assert ours.values["F_0_nN"] == pytest.approx(lo, rel=1e-9)

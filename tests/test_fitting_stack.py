@@ -210,3 +210,79 @@ def test_the_fits_refuse_what_is_not_a_series():
     for fn in (fitting.fit, fitting.fit_viscoplastic, fitting.master_fit.fit_master):
         with pytest.raises(ValueError, match="^series: expected a fitting.Series"):
             fn([[530.0, 10.0, 232.0]])
+
+
+def _host_loop_of_reference(evaluate, x0, *, max_iter=15, mu=1e-3, max_step=0.5, tries=3, chi2_rtol=1e-5,
+                            chi2_atol=1e-2, step_atol=1e-5):
+    """The single-start host Levenberg-Marquardt loop fit-profile and the viscoplastic fit were validated
+    with, written out plainly: the driver's batched loop from one start must take the same steps."""
+    def chi2_of(r):
+        return float(np.sum(r**2)) if np.all(np.isfinite(r)) else float("inf")
+
+    x = np.asarray(x0, float)
+    r, J, aux = evaluate(x)
+    chi = chi2_of(r)
+    it, stop = 0, f"{max_iter} iterations"
+    for it in range(1, max_iter + 1):
+        A, g = J.T @ J, J.T @ r
+        accepted = False
+        for _ in range(tries):
+            d = np.diag(A)
+            step = np.linalg.solve(A + mu * np.diag(d + 1e-12 * (1.0 + np.max(d))), -g)
+            step = np.clip(step, -max_step, max_step)
+            r_t, J_t, aux_t = evaluate(x + step)
+            chi_t = chi2_of(r_t)
+            if chi_t <= chi:
+                accepted = True
+                break
+            mu *= 10.0
+        if not accepted:
+            stop = "no step lowered chi2"
+            break
+        x, r, J, aux = x + step, r_t, J_t, aux_t
+        small = chi - chi_t <= max(chi2_atol, chi2_rtol * chi) or np.max(np.abs(step)) < step_atol
+        chi = chi_t
+        mu = max(mu / 10.0, 1e-7)
+        if small:
+            stop = "chi2 or step below tolerance"
+            break
+    return x, chi, it, stop
+
+
+@pytest.mark.parametrize("options", [{}, {"max_iter": 50, "chi2_atol": 1e-12}, {"max_iter": 3}, {"mu": 10.0, "tries": 1}])
+@pytest.mark.parametrize("x0", [[1.0, 1.0, 1.0], [5.0, 0.1, 2.0]])
+def test_one_start_of_the_driver_is_the_host_loop_step_for_step(options, x0):
+    t = np.linspace(0.0, 3.0, 40)
+    y = 2.0 * np.exp(-1.3 * t) + 0.5 * np.sin(2 * t) + 0.01 * np.cos(7 * t)
+
+    def batch(X):
+        return np.array([np.exp(x[0]) * np.exp(-np.exp(x[1]) * t) + np.exp(x[2]) * np.sin(2 * t) for x in X]), [None] * len(X)
+
+    def evaluate(x):
+        F, aux, J = central_difference(batch, x, 1e-4)
+        return (F - y) / 0.01, J / 0.01, aux
+
+    x, chi, it, stop = _host_loop_of_reference(evaluate, np.log(x0), **options)
+    got = solve_host(evaluate, np.log(x0), **options)
+    assert np.array_equal(got.x, x) and got.chi2 == chi and got.iterations == it and got.stop == stop
+
+
+def test_batched_starts_are_each_the_one_start_loop():
+    """Starts solved together take the steps each takes alone (their damping and stops are their own)."""
+    from fitting.driver import levenberg_marquardt
+
+    t = np.linspace(0.0, 2.0, 30)
+    y = 1.5 * np.exp(-0.7 * t)
+
+    def evaluate(X):
+        R = np.array([(np.exp(a) * np.exp(-np.exp(b) * t) - y) / 0.01 for a, b in X])
+        J = np.array([np.stack([np.exp(a) * np.exp(-np.exp(b) * t), -np.exp(a) * np.exp(b) * t * np.exp(-np.exp(b) * t)],
+                               axis=1) / 0.01 for a, b in X])
+        return R, J, [None] * len(X)
+
+    X0 = np.log([[1.0, 1.0], [3.0, 0.2], [0.5, 2.0]])
+    together = levenberg_marquardt(evaluate, X0, max_iter=40, chi2_atol=1e-12)
+    for i in range(3):
+        alone = levenberg_marquardt(evaluate, X0[i:i + 1], max_iter=40, chi2_atol=1e-12)
+        assert np.array_equal(alone.x[0], together.x[i]) and alone.iterations[0] == together.iterations[i]
+    assert together.chi2.max() < 1e-12 and np.allclose(np.exp(together.x), [1.5, 0.7], rtol=1e-6)
