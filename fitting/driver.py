@@ -288,7 +288,7 @@ def _residuals_and_jacobian(problem, z):
 
 
 #: the stop of :func:`levenberg_marquardt` on a traceable problem (an exact Jacobian: to rounding)
-TRACEABLE_LM = {"max_iter": 200, "mu": 1e-2, "max_step": math.inf, "tries": 3, "chi2_rtol": 1e-12,
+TRACEABLE_LM = {"max_iter": 200, "mu": 1e-2, "max_step": math.inf, "tries": 14, "chi2_rtol": 1e-12,
                 "chi2_atol": 1e-12, "step_atol": 0.0, "patience": 15}
 
 
