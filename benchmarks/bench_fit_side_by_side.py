@@ -27,14 +27,32 @@ HERE = pathlib.Path(__file__).resolve().parent
 ROOT = HERE.parent
 
 
+def read_run(out: pathlib.Path) -> dict:
+    """A ``bench_fit.py`` run's fit.json: (series, method) -> (first_s, warm_median_s, chi2)."""
+    data = json.loads((out / "fit.json").read_text())["data"]
+    return {f"{f['series']}|{f['method']}": (f["first_s"], f["warm_median_s"], f["chi2"]) for f in data["fits"]}
+
+
 def run_once(checkout: pathlib.Path) -> dict:
-    """One ``bench_fit.py`` run in ``checkout``: (series, method) -> (first_s, warm_median_s, chi2)."""
+    """One ``bench_fit.py`` run in ``checkout`` (its fit.json in a fresh directory, named on stderr)."""
     out = pathlib.Path(tempfile.mkdtemp())
     env = dict(os.environ, PYTHONPATH=str(checkout))
     subprocess.run([sys.executable, str(checkout / "benchmarks" / "bench_fit.py"), "--output-dir", str(out)],
                    cwd=checkout, env=env, check=True, stdout=subprocess.DEVNULL)
-    data = json.loads((out / "fit.json").read_text())["data"]
-    return {f"{f['series']}|{f['method']}": (f["first_s"], f["warm_median_s"], f["chi2"]) for f in data["fits"]}
+    return read_run(out)
+
+
+def collected(log: pathlib.Path) -> dict:
+    """The runs a log of this script names ("Wrote DIR/fit.json", then "round i: NAME done"), by name."""
+    runs, last = {"baseline": [], "this": []}, None
+    for line in log.read_text().splitlines():
+        if line.startswith("Wrote ") and "fit.json" in line:
+            last = pathlib.Path(line.split()[1]).parent
+        elif line.startswith("round ") and line.endswith(" done") and last is not None:
+            runs[line.split()[2]].append(read_run(last))
+            last = None
+    n = min(len(runs["baseline"]), len(runs["this"]))
+    return {k: v[:n] for k, v in runs.items()}
 
 
 def main(argv=None):
@@ -45,10 +63,14 @@ def main(argv=None):
     parser.add_argument("--rounds", type=int, default=3)
     parser.add_argument("--label-baseline", default="baseline")
     parser.add_argument("--output-dir", type=pathlib.Path, default=benchlib.RESULTS)
+    parser.add_argument("--collect", type=pathlib.Path, metavar="LOG",
+                        help="tabulate the completed rounds named in LOG (this script's output) instead of running")
     args = parser.parse_args(argv)
     machine = benchlib.machine_info()
-    runs = {"baseline": [], "this": []}
-    for i in range(args.rounds):
+    runs = collected(args.collect) if args.collect else {"baseline": [], "this": []}
+    if args.collect:
+        args.rounds = len(runs["this"])
+    for i in range(0 if args.collect else args.rounds):
         order = (("baseline", args.baseline), ("this", args.this))
         for name, checkout in (order if i % 2 == 0 else order[::-1]):
             runs[name].append(run_once(checkout.resolve()))
@@ -58,14 +80,20 @@ def main(argv=None):
     for key in keys:
         series, method = key.split("|")
         med = {n: [statistics.median(r[key][j] for r in runs[n]) for j in (0, 1)] for n in runs}
+        # the warm time over the same run's optimistix fit of the same series (the same code in both
+        # checkouts): a ratio the machine's load, which drifts between runs, cancels from
+        ref = f"{series}|optimistix"
+        rel = {n: statistics.median(r[key][1] / r[ref][1] for r in runs[n]) for n in runs}
         chi2 = {n: runs[n][0][key][2] for n in runs}
         data.append({"series": series, "method": method, "first_s": {n: med[n][0] for n in runs},
-                     "warm_s": {n: med[n][1] for n in runs}, "chi2": chi2})
+                     "warm_s": {n: med[n][1] for n in runs}, "warm_over_optimistix": rel, "chi2": chi2})
         rows.append((series, method, f"{med['baseline'][0]:.2f}", f"{med['this'][0]:.2f}",
                      f"{med['this'][0] / med['baseline'][0]:.2f}", f"{med['baseline'][1]:.3f}", f"{med['this'][1]:.3f}",
-                     f"{med['this'][1] / med['baseline'][1]:.2f}", f"{chi2['baseline']:.4f} / {chi2['this']:.4f}"))
+                     f"{med['this'][1] / med['baseline'][1]:.2f}", f"{rel['baseline']:.2f} / {rel['this']:.2f}",
+                     f"{chi2['baseline']:.4f} / {chi2['this']:.4f}"))
     header = ("series", "method", f"first fit (s), {args.label_baseline}", "first fit (s), this",
-              "ratio", f"warm fit (s), {args.label_baseline}", "warm fit (s), this", "ratio", "χ² baseline / this")
+              "ratio", f"warm fit (s), {args.label_baseline}", "warm fit (s), this", "ratio",
+              "warm / the same run's optimistix warm, baseline / this", "χ² baseline / this")
     what = (f"`benchmarks/bench_fit.py` in a checkout of {args.label_baseline} and in this one, alternating, "
             f"{args.rounds} rounds, medians (the warm fit is itself the median of 3 calls). Measured by")
     tables = {"fit_side_by_side": benchlib.caption("bench_fit_side_by_side.py", machine, False, what) + "\n\n"
