@@ -175,3 +175,18 @@ def test_the_named_case_where_optimistix_does_not_converge():
     lo = 1e-3 * float(series.F_N_nN.min())
     assert lo == pytest.approx(0.4)
     assert ours.values["F_0_nN"] == pytest.approx(lo, rel=1e-9)
+
+
+@pytest.mark.parametrize("library, flag", [("fix: k_N_m must be positive", "--fix: k_N_m must be positive"),
+                                           ("v_um_s: the scan velocity", "--v: the scan velocity"),
+                                           ("pileup: expected 1d or 3d", "--pileup: expected 1d or 3d")])
+def test_fit_profile_spells_the_library_parameters_as_flags(capsys, monkeypatch, library, flag):
+    import rippljax.cli.measure as measure_cli
+
+    def refuses(*args, **kwargs):
+        raise ValueError(library)
+
+    monkeypatch.setattr(measure_cli, "fit_profile", refuses)
+    code = main(["fit-profile", str(DATA / "afm" / "ripples_3a_SYNTHETIC.gwy"), "--v", "10", "--fix", "k=2"])
+    err = capsys.readouterr().err
+    assert code == 2 and err.count("\n") == 1 and flag in err, err
