@@ -216,8 +216,12 @@ class _Starts:
 
     def damped_tries(self, max_step, tries):
         """Up to ``tries`` damped steps of every active start, μ tenfold after each rejected one; the
-        accepted steps, their evaluation and χ² (per start; None where none was accepted)."""
+        accepted steps, their evaluation and χ² (per start; None where none was accepted).
+
+        One start takes the plain 2-D arithmetic; several take it stacked (one numpy call for all)."""
         S = self.x.shape[0]
+        if S > 1:
+            return self._damped_tries_stacked(max_step, tries)
         A = [self.J[i].T @ self.J[i] for i in range(S)]
         g = [self.J[i].T @ self.r[i] for i in range(S)]
         pending, accepted = self.active.copy(), [None] * S
@@ -235,6 +239,32 @@ class _Starts:
                     pending[i] = False
                 else:
                     self.mu[i] *= 10.0
+        return accepted
+
+
+    def _damped_tries_stacked(self, max_step, tries):
+        act = np.flatnonzero(self.active)
+        Ja = self.J[act]
+        Jt_a = np.swapaxes(Ja, 1, 2)
+        A = Jt_a @ Ja
+        g = (Jt_a @ self.r[act][..., None])[..., 0]
+        d = np.diagonal(A, axis1=1, axis2=2)
+        damping = (d + 1e-12 * (1.0 + d.max(axis=1, keepdims=True)))[:, :, None] * np.eye(A.shape[1])
+        pending, accepted = np.ones(act.size, bool), [None] * self.x.shape[0]
+        for _ in range(tries):
+            if not pending.any():
+                break
+            p = act[pending]
+            M = A[pending] + self.mu[p][:, None, None] * damping[pending]
+            steps = np.zeros_like(self.x)
+            steps[p] = np.clip(np.linalg.solve(M, -g[pending][..., None])[..., 0], -max_step, max_step)
+            R, Jt, aux = self.evaluate(self.x + steps)
+            chi_t = np.where(np.all(np.isfinite(R), axis=1), np.sum(R**2, axis=1), math.inf)
+            ok = chi_t[p] <= self.chi[p]
+            for i in p[ok]:
+                accepted[i] = (steps[i], R[i], Jt[i], aux[i], float(chi_t[i]))
+            self.mu[p[~ok]] *= 10.0
+            pending[pending] = ~ok
         return accepted
 
 

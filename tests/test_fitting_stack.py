@@ -284,5 +284,6 @@ def test_batched_starts_are_each_the_one_start_loop():
     together = levenberg_marquardt(evaluate, X0, max_iter=40, chi2_atol=1e-12)
     for i in range(3):
         alone = levenberg_marquardt(evaluate, X0[i:i + 1], max_iter=40, chi2_atol=1e-12)
-        assert np.array_equal(alone.x[0], together.x[i]) and alone.iterations[0] == together.iterations[i]
+        # the same steps; the stacked arithmetic of several starts may round differently in the last digit
+        assert np.allclose(alone.x[0], together.x[i], rtol=1e-12, atol=0) and alone.iterations[0] == together.iterations[i]
     assert together.chi2.max() < 1e-12 and np.allclose(np.exp(together.x), [1.5, 0.7], rtol=1e-6)
