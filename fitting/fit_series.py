@@ -1,13 +1,14 @@
 """``fit``: a measured series in, fitted parameters with errors and an identifiability report out.
 
-The entry point of the fitting layer: without τ the series is fitted through the
-master curves (:mod:`fitting.master_fit`), with a viscoplastic τ through the
-simulator (:mod:`fitting.viscoplastic`); both return a :class:`FitResult`.
+The entry point of the fitting layer: without τ the series is fitted through the master curves
+(:mod:`fitting.master_fit`), with a viscoplastic τ through the simulator
+(:mod:`fitting.viscoplastic`); both return a :class:`FitResult`. Every argument is checked here,
+before any computation, and a bad one is a ValueError naming the parameter.
 """
 
 from __future__ import annotations
 
-from .master_fit import fit_master
+from .master_fit import check_arguments, fit_master
 from .measurements import Series
 from .result import FitResult
 from .viscoplastic import fit_viscoplastic
@@ -20,7 +21,8 @@ def fit(series: Series, *, pileup="1d", fix=None, offset=False, method="lm", n_s
     """Fit a series (see the module docstring and docs/sections/fitting.md).
 
     fix: {name: value} in the parameters' units (short names k, N0, sigma, ... accepted).
-    method: "lm" (Levenberg-Marquardt, default), "optimistix", "adam" or "lbfgs".
+    method: "lm" (the driver's Levenberg-Marquardt, default), "optimistix" (optimistix's), "adam" or
+    "lbfgs" (optax's), all on the same residual problem (:mod:`fitting.driver`).
     n_starts: starting points (default 12; with τ, the τ starts: default 3).
     tau: None for the paper's constant rate (the master curves); a viscoplastic τ in
     seconds, held fixed, or "free" to fit it: then the series goes through the
@@ -28,10 +30,8 @@ def fit(series: Series, *, pileup="1d", fix=None, offset=False, method="lm", n_s
     Runs in float64 (``jax.enable_x64`` inside, the global setting is left alone),
     so the exact N0/k symmetry shows as a singular value at rounding level.
     """
+    check_arguments(series, pileup, offset, method, n_starts, progress, curves, tau)
     if tau is not None:
-        if method != "lm":
-            raise ValueError(f"--method: a fit with --tau runs its own Levenberg-Marquardt through the simulator; "
-                             f"got --method {method}")
         return fit_viscoplastic(series, tau=tau, pileup=pileup, fix=fix, offset=offset,
                                 n_starts=3 if n_starts is None else n_starts, progress=progress)
     return fit_master(series, pileup=pileup, fix=fix, offset=offset, method=method,

@@ -5,6 +5,7 @@ import json
 import logging
 import os
 import pathlib
+import re
 import warnings
 
 import pytest
@@ -33,7 +34,7 @@ def run(capsys, *argv):
     (["u_F=1e-15", "u_F_J_s_per_nN=2e-15"], ("u_F=1e-15", "u_F_J_s_per_nN=2e-15")),
 ])
 def test_a_parameter_fixed_twice_exits_2_naming_both(capsys, monkeypatch, fixes, named):
-    monkeypatch.setattr(fitting.master_fit, "run_method", lambda *a, **k: pytest.fail("computed"))
+    monkeypatch.setattr(fitting.master_fit, "solve", lambda *a, **k: pytest.fail("computed"))
     argv = [LOAD_NOISEFREE, "--quiet"] + [x for f in fixes for x in ("--fix", f)]
     code, out, err = run(capsys, *argv)
     assert code == 2 and out == "" and err.count("\n") == 1, err
@@ -54,11 +55,44 @@ def test_fit_profile_library_refuses_a_parameter_fixed_twice():
         afm.fit_profile(None, v_um_s=10.0, fix={"k": 2.0, "k_N_m": 3.0})
 
 
-@pytest.mark.parametrize("kwargs, flag", [({"method": "newton"}, "--method"), ({"n_starts": 0}, "--starts"),
-                                          ({"pileup": "2d"}, "--pileup")])
-def test_library_validates_its_arguments(kwargs, flag):
-    with pytest.raises(ValueError, match=flag):
+@pytest.mark.parametrize("kwargs, name", [({"method": "newton"}, "method"), ({"n_starts": 0}, "n_starts"),
+                                          ({"n_starts": True}, "n_starts"), ({"n_starts": 2.0}, "n_starts"),
+                                          ({"pileup": "2d"}, "pileup"), ({"offset": "yes"}, "offset"),
+                                          ({"progress": 1}, "progress"), ({"fix": {"k": float("nan")}}, "fix"),
+                                          ({"fix": {"k": -2.0}}, "fix"), ({"fix": {"k": True}}, "fix"),
+                                          ({"fix": "k=2"}, "fix"), ({"fix": [("k", 2.0, 3.0)]}, "fix"),
+                                          ({"fix": {"k": 1e9}}, "fix"), ({"fix": {"q": 1.0}}, "fix"),
+                                          ({"curves": "1d"}, "curves"), ({"tau": "sometimes"}, "tau"),
+                                          ({"tau": 1e9}, "tau"), ({"tau": True}, "tau"),
+                                          ({"tau": "free", "method": "adam"}, "method")])
+def test_library_validates_its_arguments(kwargs, name):
+    """The library names its parameter (``n_starts``), never a command-line flag (``--starts``)."""
+    with pytest.raises(ValueError, match=f"^{name}: ") as info:
         fitting.fit(fitting.read_series(LOAD_NOISEFREE), **kwargs)
+    assert "--" not in str(info.value)
+
+
+def test_library_refuses_what_is_not_a_series():
+    with pytest.raises(ValueError, match="^series: expected a fitting.Series"):
+        fitting.fit({"F_N_nN": [1.0]})
+
+
+@pytest.mark.parametrize("argv, flag", [(["--fix", "q=1"], "--fix: unknown parameter 'q'"),
+                                        (["--fix", "k=1e9"], "--fix: k_N_m = 1e+09 is outside its range"),
+                                        (["--starts", "0"], "--starts: must be 1 to"),
+                                        (["--offset-load", "--fix", "F_0=1e9"], "--fix: F_0_nN")])
+def test_command_line_spells_the_library_parameters_as_flags(capsys, argv, flag):
+    code, out, err = run(capsys, LOAD_NOISEFREE, "--quiet", *argv)
+    assert code == 2 and out == "" and err.count("\n") == 1 and flag in err, err
+
+
+def test_no_library_error_of_the_fitting_layer_names_a_flag():
+    """Flags are the command line's: no ``ValueError("--...")`` in fitting/."""
+    import pathlib
+
+    for path in sorted((pathlib.Path(fitting.__file__).parent).glob("*.py")):
+        text = path.read_text()
+        assert not re.search(r"ValueError\(f?[\"']--", text), path.name
 
 
 # ---------------------------------------------------------------- convergence
@@ -126,3 +160,33 @@ def test_library_warnings_and_logs_stay_off_stderr(capsys, monkeypatch):
     assert json.loads(out)["warnings"] == ["RuntimeWarning: overflow encountered in exp"]
     code, out, err = run(capsys, LOAD_NOISEFREE, "--fix", "k=3", "--quiet")
     assert code == 0 and err == "" and "numerical warnings: 1" in out and "converged" in out
+
+
+def test_the_named_case_where_optimistix_does_not_converge():
+    """docs/sections/fitting.md: on the load series with an offset load (k fixed, F_0 at its lower bound)
+    optimistix's Levenberg-Marquardt stops after its 256 steps with a Gauss-Newton step still worth 0.40
+    in χ²; the driver's converges, at the same optimum to 1e-6 where both agree (F_0 at the bound)."""
+    series = fitting.read_series(DATA / "synthetic_load_series.csv")
+    ours = fitting.fit(series, fix={"k": 3.0}, offset=True)
+    theirs = fitting.fit(series, fix={"k": 3.0}, offset=True, method="optimistix")
+    assert ours.converged and ours.optimiser["predicted_chi2_decrease"] < 1e-10
+    assert not theirs.converged and theirs.optimiser["iterations"] == 256
+    assert abs(theirs.optimiser["predicted_chi2_decrease"] - 0.40) <= 0.005
+    lo = 1e-3 * float(series.F_N_nN.min())
+    assert lo == pytest.approx(0.4)
+    assert ours.values["F_0_nN"] == pytest.approx(lo, rel=1e-9)
+
+
+@pytest.mark.parametrize("library, flag", [("fix: k_N_m must be positive", "--fix: k_N_m must be positive"),
+                                           ("v_um_s: the scan velocity", "--v: the scan velocity"),
+                                           ("pileup: expected 1d or 3d", "--pileup: expected 1d or 3d")])
+def test_fit_profile_spells_the_library_parameters_as_flags(capsys, monkeypatch, library, flag):
+    import rippljax.cli.measure as measure_cli
+
+    def refuses(*args, **kwargs):
+        raise ValueError(library)
+
+    monkeypatch.setattr(measure_cli, "fit_profile", refuses)
+    code = main(["fit-profile", str(DATA / "afm" / "ripples_3a_SYNTHETIC.gwy"), "--v", "10", "--fix", "k=2"])
+    err = capsys.readouterr().err
+    assert code == 2 and err.count("\n") == 1 and flag in err, err

@@ -16,6 +16,7 @@ import rippljax as rj
 
 from ..simulation import layout_for as layout_checked
 from ..model.scene import PARAMETER_RANGES, validate_scene
+from ..json_values import json_text, strict_json  # noqa: F401 - the commands' one JSON writer
 from ..presets import ACCURACY_PRESETS, DYNAMIC_ACCURACY_PRESETS
 from ..simulation import MIN_LENGTH_OVER_SIGMA
 
@@ -355,26 +356,6 @@ def fix_argument(text):
 def number(x):
     x = float(x)
     return x if math.isfinite(x) else None
-
-
-def finite_json(value):
-    """``value`` with every non-finite float (NaN, inf) replaced by None, recursively: JSON has no NaN."""
-    if isinstance(value, float):
-        return value if math.isfinite(value) else None
-    if isinstance(value, dict):
-        return {key: finite_json(item) for key, item in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [finite_json(item) for item in value]
-    if hasattr(value, "dtype") and getattr(value, "shape", None) == ():  # a NumPy or JAX scalar
-        return finite_json(value.item())
-    return value
-
-
-def json_text(value) -> str:
-    """One line of strict JSON (non-finite numbers as null, which ``json.dumps`` would write as NaN)."""
-    import json
-
-    return json.dumps(finite_json(value), allow_nan=False)
 
 
 def tau_inputs(scene) -> dict:
