@@ -407,9 +407,9 @@ def _edge(series, model, p, pileup, L, solver):
     v_ref = float(np.median(series.v_um_s))
     logp = {n: math.log(v) for n, v in p.items() if n != TAU}
     N, N0, k, sigma = (float(np.exp(a)) for a in np.asarray(_Model(series, model, pileup, L).row_logs(logp))[:, 0])
-    scene = rj.make_scene(sigma_nm=sigma, N_nm_s=max(N, 1e-9), N0_J_s=N0, k_N_m=k, v_um_s=v_ref,
-                          length_um=L * sigma * 1e-3, pileup=pileup, indentation_tau_s=p[TAU])
-    try:
+    try:  # fitted values outside the simulator's ranges (make_scene refuses them) leave the onset unfound too
+        scene = rj.make_scene(sigma_nm=sigma, N_nm_s=max(N, 1e-9), N0_J_s=N0, k_N_m=k, v_um_s=v_ref,
+                              length_um=L * sigma * 1e-3, pileup=pileup, indentation_tau_s=p[TAU])
         with jax.enable_x64(True):
             if model.kind == "one_load":
                 c = critical_value(scene, "v", solver=solver, rtol=2e-3)
