@@ -8,7 +8,7 @@ simulator (:mod:`fitting.viscoplastic`); both return a :class:`FitResult`.
 from __future__ import annotations
 
 from .master_fit import fit_master
-from .measurements import Series
+from .measurements import Series, refuse_raster_rows
 from .result import FitResult
 from .viscoplastic import fit_viscoplastic
 
@@ -27,7 +27,9 @@ def fit(series: Series, *, pileup="1d", fix=None, offset=False, method="lm", n_s
     simulator (:func:`fitting.viscoplastic.fit_viscoplastic`; only ``method="lm"``).
     Runs in float64 (``jax.enable_x64`` inside, the global setting is left alone),
     so the exact N0/k symmetry shows as a singular value at rounding level.
+    Rows measured on raster images (a ``spacing_nm``) are refused (:func:`refuse_raster_rows`).
     """
+    refuse_raster_rows(series)
     if tau is not None:
         if method != "lm":
             raise ValueError(f"--method: a fit with --tau runs its own Levenberg-Marquardt through the simulator; "

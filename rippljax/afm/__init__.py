@@ -10,7 +10,7 @@ from ._errors import AfmFileError, MissingPixelSize
 from ._fit_profile import ProfileFit, fit_profile
 from ._gwy import list_channels, read_gwy, write_gwy
 from ._level import STEADY_TRIM, level, line_level, plane_level, steady_columns
-from ._measure import ImageMeasurement, LineMeasurement, measure_image, measure_line
+from ._measure import ImageMeasurement, LineMeasurement, by_image_spectrum, measure_image, measure_line
 from ._npy import read_npy
 from ._read import SUFFIXES, read_topography
 from ._synthetic import image_from_line
@@ -37,6 +37,7 @@ __all__ = [
     "list_channels",
     "make_topography",
     "measure_image",
+    "by_image_spectrum",
     "measure_line",
     "plane_level",
     "read_gwy",

@@ -51,6 +51,8 @@ from ._wavelength import line_wavelength
 MIN_STEADY_PX = 16
 RIPPLE_ACF = 0.5
 RIPPLE_AGREE = 0.1
+#: the two ripple rules, as ``ripple_rule`` names them
+PER_LINE, IMAGE_SPECTRUM = "per-line", "image spectrum"
 
 METHOD = ("lambda: sin2-tapered power spectrum, sub-bin peak at the fundamental picked by the autocorrelation's "
           "first maximum; A: half the mean ridge-to-trough height, parabola-fitted extrema, per ripple; "
@@ -98,6 +100,7 @@ class ImageMeasurement:
     trim: float = STEADY_TRIM
     method: str = METHOD
     image_observables: ImageObservables | None = None
+    ripple_rule: str = PER_LINE
 
     def summary(self) -> dict:
         """The JSON-ready fields (units in the keys)."""
@@ -114,6 +117,7 @@ class ImageMeasurement:
             "n_lines": self.n_lines,
             "n_rippled_lines": self.n_rippled_lines,
             "rippled": self.rippled,
+            "ripple_rule": self.ripple_rule,
             "error_basis": self.error_basis,
             "pixel_nm": self.pixel_nm,
             "line_length_nm": self.line_length_nm,
@@ -125,6 +129,10 @@ class ImageMeasurement:
 
 def _sem(values):
     return float(np.std(values, ddof=1) / np.sqrt(len(values))) if len(values) > 1 else None
+
+
+def _std(values):
+    return float(np.std(values, ddof=1)) if len(values) > 1 else None
 
 
 def _slope_err(positions):
@@ -191,17 +199,44 @@ def measure_image(topo: Topography, *, axis: str = "x", degree: int | None = 1, 
         basis = ("one line: standard error of the slope of ridge position vs ridge number (lambda) "
                  "and of the fitted ridge/trough heights (A)")
         lam_err, amp_err = used[0].wavelength_err_nm, used[0].amplitude_err_nm
-    std = (lambda v: float(np.std(v, ddof=1)) if len(v) > 1 else None)
     extreme = [m.amplitude_extreme_nm for m in used if m.amplitude_extreme_nm is not None]
-    return ImageMeasurement(
-        wavelength_nm=_mean(lam), wavelength_std_nm=std(lam) if rippled else None,
+    measured = ImageMeasurement(
+        wavelength_nm=_mean(lam), wavelength_std_nm=_std(lam) if rippled else None,
         wavelength_err_nm=lam_err if rippled else None,
         wavelength_acf_nm=_mean([m.wavelength_acf_nm for m in good]) if rippled else None,
-        amplitude_nm=float(np.mean(amp)), amplitude_std_nm=std(amp), amplitude_err_nm=amp_err,
+        amplitude_nm=float(np.mean(amp)), amplitude_std_nm=_std(amp), amplitude_err_nm=amp_err,
         amplitude_extreme_nm=_mean(extreme), max_height_nm=_mean([m.max_height_nm for m in used]),
         rippled=bool(rippled), n_lines=len(lines), n_rippled_lines=len(good), error_basis=basis,
         pixel_nm=topo.pixel_nm, line_length_nm=(topo.n_pixels - 1) * topo.pixel_nm,
         steady_nm=(steady.start * topo.pixel_nm, (steady.stop - 1) * topo.pixel_nm),
         lines=lines, levelled_nm=levelled, trim=trim,
         image_observables=observe_image(levelled, topo.pixel_nm, topo.line_spacing_nm, trim=trim),
+    )
+    return measured if rippled or len(lines) < 2 else by_image_spectrum(measured)
+
+
+@arg.accepts("rippljax.afm.by_image_spectrum", measured=arg.Instance(("rippljax.afm._measure:ImageMeasurement",)))
+def by_image_spectrum(measured: ImageMeasurement) -> ImageMeasurement:
+    """``measured`` decided by the image rule (see the module notes): rippled when the image's 2-D spectrum
+    has a peak, λ and A then the image observables', with spreads and standard errors over the rows.
+
+    Without a peak the image is not rippled and its amplitude stays the per-line fallback.
+    """
+    if measured.n_lines < 2:
+        raise ValueError(f"measured: the image rule needs an image of several lines, got {measured.n_lines}")
+    obs = measured.image_observables
+    lam = float(np.asarray(obs.wavelength_nm, dtype=float))
+    if not np.isfinite(lam):
+        return dataclasses.replace(measured, rippled=False, wavelength_nm=None, wavelength_std_nm=None,
+                                   wavelength_err_nm=None, wavelength_acf_nm=None, ripple_rule=IMAGE_SPECTRUM)
+    row_lam = np.asarray(obs.row_wavelength_nm, dtype=float)
+    row_lam = row_lam[np.isfinite(row_lam)]
+    row_amp = np.asarray(obs.row_amplitude_nm, dtype=float)
+    return dataclasses.replace(
+        measured, rippled=True, ripple_rule=IMAGE_SPECTRUM,
+        wavelength_nm=lam, wavelength_std_nm=_std(row_lam), wavelength_err_nm=_sem(row_lam), wavelength_acf_nm=None,
+        amplitude_nm=float(np.asarray(obs.amplitude_nm, dtype=float)), amplitude_std_nm=_std(row_amp),
+        amplitude_err_nm=_sem(row_amp),
+        error_basis=(f"image observables: lambda from the 2-D spectrum's peak, A sqrt(2) x the tapered RMS height; "
+                     f"standard errors over {len(row_amp)} rows' own values (std/sqrt(n))"),
     )

@@ -14,7 +14,8 @@ import os
 import re
 import sys
 
-from ..afm import AfmFileError, fit_profile, measure_image, read_topography
+from ..afm import AfmFileError, by_image_spectrum, fit_profile, measure_image, read_topography
+from fitting.measurements import RASTER, RasterCellError, raster_cells
 from fitting.profile import canonical
 from ..afm._plot import plot_measurement, plot_profile_fit
 from ..afm._read import SUFFIXES
@@ -29,7 +30,8 @@ from .common import (InputError, check_output_path, finite_float, fix_argument, 
 #: the fitting layer's measurement schema (fitting/measurements.py); the lateral force columns are optional
 SCHEMA = ("F_N_nN", "v_um_s", "wavelength_nm", "wavelength_err_nm", "amplitude_nm", "amplitude_err_nm")
 OPTIONAL = ("lateral_force_max_nN", "lateral_force_max_err_nN")
-#: the sidecar table a directory may hold (columns: file, F_N_nN, v_um_s[, lateral_force_max_nN[, lateral_force_max_err_nN]])
+#: the sidecar table a directory may hold (columns: file, F_N_nN, v_um_s[, lateral_force_max_nN[, lateral_force_max_err_nN]]
+#: [, spacing_nm, pattern, retrace, lines]: how the image's lines were patterned, fitting/measurements.py)
 CONDITIONS_FILE = "conditions.csv"
 #: relative 1σ error ASSUMED for a lateral force given without its error (stated in a '#' line and on stderr)
 ASSUMED_FORCE_REL_ERR = 0.10
@@ -50,10 +52,11 @@ def _add_measure_parser(subparsers) -> None:
     out.add_argument("--json", action="store_true", help="print the measurement as one JSON object")
     out.add_argument("--csv-row", metavar="F_N_nN=...,v_um_s=...", default=None,
                      help="print one row F_N_nN,v_um_s,wavelength_nm,wavelength_err_nm,amplitude_nm,"
-                          "amplitude_err_nm[,lateral_force_max_nN] for the fitting layer")
+                          "amplitude_err_nm[,lateral_force_max_nN][,spacing_nm,pattern,retrace,lines] for the fitting layer "
+                          "(the raster columns where spacing_nm=<nm> is given)")
     p.add_argument("--plot", metavar="FILE.png", help="write the levelled image, one line, its power spectrum")
     p.add_argument("--conditions", metavar="TABLE.csv", default=None,
-                   help=f"directory mode: table file,F_N_nN,v_um_s[,lateral_force_max_nN] "
+                   help=f"directory mode: table file,F_N_nN,v_um_s[,lateral_force_max_nN][,spacing_nm,pattern,retrace,lines] "
                         f"[DIR/{CONDITIONS_FILE}]")
     p.add_argument("--name-pattern", metavar="REGEX", default=None,
                    help="directory mode: regex on file names with groups (?P<F_N_nN>...) and (?P<v_um_s>...)")
@@ -129,7 +132,7 @@ def _conditions_from_text(text: str, where: str) -> dict:
     for item in text.split(","):
         key, sep, value = item.partition("=")
         key = key.strip()
-        if not sep or key not in SCHEMA[:2] + OPTIONAL:
+        if not sep or key not in SCHEMA[:2] + OPTIONAL + RASTER:
             raise InputError(f"{where}: expected F_N_nN=<nN>,v_um_s=<µm/s>[,lateral_force_max_nN=<nN>"
                              f"[,lateral_force_max_err_nN=<nN>]], got {item.strip()!r}")
         if key in values:
@@ -160,6 +163,10 @@ def _checked_conditions(values: dict, where: str) -> dict:
         out[key] = number
     if "lateral_force_max_err_nN" in out and "lateral_force_max_nN" not in out:
         raise InputError(f"{where}: lateral_force_max_err_nN is given without lateral_force_max_nN")
+    try:
+        out.update(raster_cells({c: str(values.get(c) or "").strip() for c in RASTER}))
+    except RasterCellError as error:
+        raise InputError(f"{where}: {error.column}: {error.reason}") from None
     return out
 
 
@@ -167,12 +174,13 @@ def _fmt(value):
     return "" if value is None else f"{value:.6g}"
 
 
-def csv_header(with_force: bool) -> str:
-    """The header of the fitting layer's measurement CSV (with both lateral-force columns or neither)."""
-    return ",".join(SCHEMA + (OPTIONAL if with_force else ()))
+def csv_header(with_force: bool, with_raster: bool = False) -> str:
+    """The header of the fitting layer's measurement CSV (with both lateral-force columns or neither, and the
+    raster columns where any row has a patterning spacing)."""
+    return ",".join(SCHEMA + (OPTIONAL if with_force else ()) + (RASTER if with_raster else ()))
 
 
-def csv_row(conditions: dict, summary: dict, with_force: bool) -> str:
+def csv_row(conditions: dict, summary: dict, with_force: bool, with_raster: bool = False) -> str:
     """One row of the measurement schema, preceded by a '#' line for every error it had to assume.
 
     An empty wavelength means no ripples (``fit`` takes that row as censored: its amplitude, zero or not,
@@ -205,13 +213,22 @@ def csv_row(conditions: dict, summary: dict, with_force: bool) -> str:
             notes.append(f"lateral_force_max_err_nN of {where} ASSUMED {100 * ASSUMED_FORCE_REL_ERR:g} % of "
                          "lateral_force_max_nN (not given)")
         cells += [force, force_err]
-    return "\n".join([f"# {n}" for n in notes] + [",".join(_fmt(c) for c in cells)])
+    text = [_fmt(c) for c in cells]
+    if with_raster:
+        text += [_fmt(conditions.get("spacing_nm")), conditions.get("pattern", "")]
+        text += ["" if conditions.get(c) is None else str(int(conditions[c])) for c in ("retrace", "lines")]
+    return "\n".join([f"# {n}" for n in notes] + [",".join(text)])
 
 
-def _measure_file(args, path):
+def _measure_file(args, path, conditions=None):
+    """Measure one file; with a patterning spacing in ``conditions`` the image rule decides (its λ and A)."""
     topo = read_topography(path, channel=args.channel, pixel_nm=args.pixel_nm, height_unit=args.height_unit)
     m = measure_image(topo, axis=args.axis, degree=None if args.no_line_level else args.line_degree,
                       plane=args.plane, trim=args.trim)
+    if conditions and "spacing_nm" in conditions:
+        if m.n_lines < 2:
+            raise InputError(f"{path}: spacing_nm is given for a file of one line; a raster image has several")
+        m = by_image_spectrum(m)
     summary = m.summary()
     summary.update({
         "file": str(path), "channel": topo.channel, "units": topo.units_note, "axis": args.axis,
@@ -237,9 +254,9 @@ def _text(summary):
     if summary["rippled"]:
         return (f"{summary['file']}: wavelength = {summary['wavelength_nm']:.2f} ± {summary['wavelength_err_nm'] or 0:.2f} nm"
                 f"  amplitude = {summary['amplitude_nm']:.4f} ± {summary['amplitude_err_nm'] or 0:.4f} nm"
-                f"  ({summary['n_rippled_lines']}/{summary['n_lines']} lines rippled)")
-    return (f"{summary['file']}: no ripples ({summary['n_rippled_lines']}/{summary['n_lines']} lines rippled); "
-            f"half peak-to-valley = {summary['amplitude_nm']:.4f} nm")
+                f"  ({summary['n_rippled_lines']}/{summary['n_lines']} lines rippled; rule: {summary['ripple_rule']})")
+    return (f"{summary['file']}: no ripples ({summary['n_rippled_lines']}/{summary['n_lines']} lines rippled; "
+            f"rule: {summary['ripple_rule']}); half peak-to-valley = {summary['amplitude_nm']:.4f} nm")
 
 
 def _measure_one(args):
@@ -248,11 +265,11 @@ def _measure_one(args):
         if getattr(args, flag[2:].replace("-", "_")) is not None:
             raise InputError(f"{flag}: applies to a directory, {args.path!r} is a file")
     conditions = _conditions_from_text(args.csv_row, "--csv-row") if args.csv_row is not None else None
-    m, summary = _measure_file(args, args.path)
+    m, summary = _measure_file(args, args.path, conditions)
     write_outputs([("--plot", args.plot,
                     lambda path: plot_measurement(m, path, title=os.path.basename(args.path)))])
     if conditions is not None:
-        print(csv_row(conditions, summary, "lateral_force_max_nN" in conditions))
+        print(csv_row(conditions, summary, "lateral_force_max_nN" in conditions, "spacing_nm" in conditions))
     elif args.json:
         print(json_text(summary))
     else:
@@ -342,16 +359,17 @@ def _measure_directory(args):
             if match is None:
                 raise InputError(f"{os.path.join(args.path, name)}: the file name does not match --name-pattern")
             conditions = _checked_conditions(match.groupdict(), f"{os.path.join(args.path, name)}: file name")
-        _, summary = _measure_file(args, os.path.join(args.path, name))
+        _, summary = _measure_file(args, os.path.join(args.path, name), conditions)
         results.append((name, conditions, summary))
     if args.json:
         text = json_text([{**s, "conditions": c} for _, c, s in results]) + "\n"
     else:
         with_force = any("lateral_force_max_nN" in c for _, c, _ in results)
+        with_raster = any("spacing_nm" in c for _, c, _ in results)
         lines = [f"# rippljax measure {args.path}: one row per file, in this order: {', '.join(n for n, _, _ in results)}",
                  "# an empty wavelength_nm means no ripples; errors are standard errors over the lines",
-                 csv_header(with_force)]
-        lines += [csv_row(c, s, with_force) for _, c, s in results]
+                 csv_header(with_force, with_raster)]
+        lines += [csv_row(c, s, with_force, with_raster) for _, c, s in results]
         text = "\n".join(lines) + "\n"
     if args.output:
         write_outputs([("--output", args.output, write_text(text))])
