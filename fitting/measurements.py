@@ -352,9 +352,10 @@ def _raster_columns(rows, header, fail) -> dict:
     **{c: arg.Number(0.0, math.inf, lo_open=True, array=True) for c in ("F_N_nN", "v_um_s")},
     **{c: arg.Number(0.0, math.inf, array=True, nan_ok=True, optional=c not in REQUIRED[:4])
        for c in COLUMNS[2:]}, source=arg.Text(),
-    spacing_nm=arg.Number(0.0, math.inf, lo_open=True, array=True, nan_ok=True, optional=True, deferred=True),
+    spacing_nm=arg.Number(0.0, math.inf, lo_open=True, array=True, nan_ok=True, optional=True),
     pattern=arg.Instance(("builtins:tuple", "builtins:list", "numpy:ndarray"), optional=True),
-    **{c: arg.Number(0.0, math.inf, array=True, nan_ok=True, optional=True, deferred=True) for c in ("retrace", "lines")},
+    retrace=arg.Number(0.0, 1.0, array=True, nan_ok=True, optional=True),
+    lines=arg.Number(2.0, math.inf, array=True, nan_ok=True, optional=True),
 )
 def series_from_arrays(*, F_N_nN, v_um_s, wavelength_nm, wavelength_err_nm, amplitude_nm=None, amplitude_err_nm=None,
                        lateral_force_max_nN=None, lateral_force_max_err_nN=None, source="<arrays>",
