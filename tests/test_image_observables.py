@@ -66,7 +66,7 @@ def test_measure_adds_the_image_observables_and_keeps_its_keys():
     summary = m.summary()
     keys = ("wavelength_nm", "wavelength_err_nm", "wavelength_std_nm", "wavelength_acf_nm", "amplitude_nm",
             "amplitude_err_nm", "amplitude_std_nm", "amplitude_extreme_nm", "max_height_nm", "n_lines",
-            "n_rippled_lines", "rippled", "error_basis", "pixel_nm", "line_length_nm", "steady_nm",
+            "n_rippled_lines", "rippled", "ripple_rule", "error_basis", "pixel_nm", "line_length_nm", "steady_nm",
             "trim_fraction", "method")
     assert list(summary)[:len(keys)] == list(keys) and list(summary)[len(keys):] == ["image_observables"]
     direct = rj.observe_image(m.levelled_nm, PIXEL, DY).summary()
