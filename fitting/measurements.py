@@ -248,19 +248,7 @@ def parse_series(text: str, name: str = "<string>") -> Series:
             continue
         cells = [c.strip() for c in raw.split(",")]
         if header is None:
-            header = cells
-            for col, cell in enumerate(cells, 1):
-                if cell not in COLUMNS + RASTER:
-                    fail(number, col, f"unknown column {cell!r} (expected {', '.join(COLUMNS + RASTER)})")
-                if cells.index(cell) != col - 1:
-                    fail(number, col, f"column {cell!r} appears twice")
-            for required in REQUIRED:
-                if required not in cells:
-                    fail(number, len(cells) + 1, f"missing column {required!r} (the header must name {', '.join(REQUIRED)})")
-            present = [c for c in OPTIONAL if c in cells]
-            if len(present) == 1:
-                other = OPTIONAL[1 - OPTIONAL.index(present[0])]
-                fail(number, len(cells) + 1, f"missing column {other!r} (it goes with {present[0]!r})")
+            header = _checked_header(number, cells, fail)
             continue
         if len(cells) != len(header):
             fail(number, min(len(cells), len(header)) + 1, f"expected {len(header)} cells, got {len(cells)}")
@@ -271,26 +259,14 @@ def parse_series(text: str, name: str = "<string>") -> Series:
         fail(last, 1, "no data rows after the header")
 
     columns = {c: np.full(len(rows), np.nan) for c in COLUMNS}
-    raster = _raster_columns([(number, cells) for number, cells in rows], header, fail)
+    raster = _raster_columns(rows, header, fail)
     index = {c: header.index(c) for c in header if c not in RASTER}
     for r, (number, cells) in enumerate(rows):
         values = {}
         for c, i in index.items():
             cell = cells[i]
-            if cell == "":
-                continue
-            if _NOT_FINITE.fullmatch(cell):
-                fail(number, i + 1, f"column {c!r}: must be a finite number, got {cell!r}")
-            if not _NUMBER.fullmatch(cell):
-                fail(number, i + 1, f"column {c!r}: expected a number, got {cell!r}")
-            value = float(cell)
-            if not math.isfinite(value):
-                fail(number, i + 1, f"column {c!r}: must be a finite number, got {cell!r}")
-            lo, hi, unit = VALUE_RANGES[c]
-            if value != 0 and not lo <= abs(value) <= hi:
-                fail(number, i + 1, f"column {c!r}: {cell} is outside the plausible [{lo:g}, {hi:g}] {unit}; "
-                                    "check the unit")
-            values[c] = value
+            if cell != "":
+                values[c] = _number_cell(cell, c, lambda message, i=i: fail(number, i + 1, message))
         rippled = "wavelength_nm" in values
         for c, i in sorted(index.items(), key=lambda item: item[1]):
             if c in ("F_N_nN", "v_um_s"):
@@ -326,6 +302,38 @@ def parse_series(text: str, name: str = "<string>") -> Series:
         source=name,
         **raster,
     )
+
+
+def _checked_header(number, cells, fail) -> list:
+    """The header line's cells, checked: known columns, each once, the required ones, both force columns or neither."""
+    for col, cell in enumerate(cells, 1):
+        if cell not in COLUMNS + RASTER:
+            fail(number, col, f"unknown column {cell!r} (expected {', '.join(COLUMNS + RASTER)})")
+        if cells.index(cell) != col - 1:
+            fail(number, col, f"column {cell!r} appears twice")
+    for required in REQUIRED:
+        if required not in cells:
+            fail(number, len(cells) + 1, f"missing column {required!r} (the header must name {', '.join(REQUIRED)})")
+    present = [c for c in OPTIONAL if c in cells]
+    if len(present) == 1:
+        other = OPTIONAL[1 - OPTIONAL.index(present[0])]
+        fail(number, len(cells) + 1, f"missing column {other!r} (it goes with {present[0]!r})")
+    return cells
+
+
+def _number_cell(cell: str, c: str, fail) -> float:
+    """A number cell of column ``c``: a finite plain decimal of plausible magnitude; ``fail(message)`` otherwise."""
+    if _NOT_FINITE.fullmatch(cell):
+        fail(f"column {c!r}: must be a finite number, got {cell!r}")
+    if not _NUMBER.fullmatch(cell):
+        fail(f"column {c!r}: expected a number, got {cell!r}")
+    value = float(cell)
+    if not math.isfinite(value):
+        fail(f"column {c!r}: must be a finite number, got {cell!r}")
+    lo, hi, unit = VALUE_RANGES[c]
+    if value != 0 and not lo <= abs(value) <= hi:
+        fail(f"column {c!r}: {cell} is outside the plausible [{lo:g}, {hi:g}] {unit}; check the unit")
+    return value
 
 
 def _raster_columns(rows, header, fail) -> dict:
