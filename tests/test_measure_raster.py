@@ -1,6 +1,8 @@
 """``rippljax measure`` on raster images: the image rule (the 2-D spectrum's peak) where the per-line rule
 fails on skipped ripples, the raster columns of the conditions table and the series, and the fit's refusal."""
 
+import json
+
 import numpy as np
 import pytest
 
@@ -119,3 +121,22 @@ def test_series_round_trip_of_the_raster_columns(tmp_path):
     assert back.pattern == ("raster", "") and back.patterned_lines[0] == 24.0
     plain = series_from_arrays(F_N_nN=[530], v_um_s=[10], wavelength_nm=[200], wavelength_err_nm=[1])
     assert plain.spacing_nm is None and not plain.raster_rows.any()
+
+
+def test_one_file_names_its_rule_in_text_json_and_csv_row(tmp_path, skipped, capsys):
+    height, pixel = skipped
+    np.save(tmp_path / "a.npy", height)
+    path = str(tmp_path / "a.npy")
+    assert main(["measure", path, "--pixel-nm", repr(pixel)]) == 0
+    assert "rule: image spectrum" in capsys.readouterr().out
+    assert main(["measure", path, "--pixel-nm", repr(pixel), "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["ripple_rule"] == "image spectrum"
+    assert main(["measure", path, "--pixel-nm", repr(pixel), "--csv-row",
+                 "F_N_nN=530,v_um_s=6,spacing_nm=70,pattern=raster,retrace=0,lines=24"]) == 0
+    row = capsys.readouterr().out.strip().splitlines()[-1].split(",")
+    assert row[-4:] == ["70", "raster", "0", "24"] and float(row[2]) > 0
+    # a single line is no raster image: a spacing for it is refused
+    np.save(tmp_path / "one.npy", height[:1])
+    assert main(["measure", str(tmp_path / "one.npy"), "--pixel-nm", repr(pixel), "--csv-row",
+                 "F_N_nN=530,v_um_s=6,spacing_nm=70"]) == 2
+    assert "spacing_nm" in capsys.readouterr().err
