@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 
 import rippljax as rj
+from rippljax.afm import make_topography, measure_image
 
 FIGURE_2 = dict(N_nm_s=95.0, N0_J_s=0.56e-12, k_N_m=2.0, v_um_s=10.0, sigma_nm=50.0, length_um=10.0)
 #: the table's rows: λ (nm), A (nm), ridge angle against the slow axis (°), adjacent-row correlation
@@ -54,3 +55,9 @@ def test_figure_2_raster_table_row(pattern):
     # raster.md's reading of the row (In brief): the raster keeps the 1-D λ within 0.2 %, A ≈ 4× the single line's
     if pattern == "raster":
         assert got[0] == pytest.approx(222.4, rel=2e-3) and 4.0 < got[1] / 0.975 < 4.5
+        # and its reading of measure (The study): fewer than half the lines pass the per-line rule, the image
+        # rule decides and reports the image observables' λ and A
+        m = measure_image(make_topography("figure 2", np.asarray(image.height_nm, float), float(image.pixel_nm),
+                                          line_spacing_nm=40.0))
+        assert 2 * m.n_rippled_lines < m.n_lines and m.rippled and m.ripple_rule == "image spectrum"
+        assert m.wavelength_nm == pytest.approx(got[0], rel=1e-6) and m.amplitude_nm == pytest.approx(got[1], rel=1e-6)

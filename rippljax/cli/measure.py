@@ -134,7 +134,8 @@ def _conditions_from_text(text: str, where: str) -> dict:
         key = key.strip()
         if not sep or key not in SCHEMA[:2] + OPTIONAL + RASTER:
             raise InputError(f"{where}: expected F_N_nN=<nN>,v_um_s=<µm/s>[,lateral_force_max_nN=<nN>"
-                             f"[,lateral_force_max_err_nN=<nN>]], got {item.strip()!r}")
+                             f"[,lateral_force_max_err_nN=<nN>]][,spacing_nm=<nm>[,pattern=raster|zigzag]"
+                             f"[,retrace=0|1][,lines=<n>]], got {item.strip()!r}")
         if key in values:
             raise InputError(f"{where}: {key} given twice")
         values[key] = value.strip()
