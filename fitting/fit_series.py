@@ -9,7 +9,7 @@ before any computation, and a bad one is a ValueError naming the parameter.
 from __future__ import annotations
 
 from .master_fit import check_arguments, fit_master
-from .measurements import Series
+from .measurements import Series, refuse_raster_rows
 from .result import FitResult
 from .viscoplastic import fit_viscoplastic
 
@@ -29,8 +29,10 @@ def fit(series: Series, *, pileup="1d", fix=None, offset=False, method="lm", n_s
     simulator (:func:`fitting.viscoplastic.fit_viscoplastic`; only ``method="lm"``).
     Runs in float64 (``jax.enable_x64`` inside, the global setting is left alone),
     so the exact N0/k symmetry shows as a singular value at rounding level.
+    Rows measured on raster images (a ``spacing_nm``) are refused (:func:`refuse_raster_rows`).
     """
     check_arguments(series, pileup, offset, method, n_starts, progress, curves, tau)
+    refuse_raster_rows(series)
     if tau is not None:
         return fit_viscoplastic(series, tau=tau, pileup=pileup, fix=fix, offset=offset,
                                 n_starts=3 if n_starts is None else n_starts, progress=progress)
