@@ -57,7 +57,7 @@ class OneLoad(_ByValue):
 
     names = ("N_nm_s", "N0_J_s", "k_N_m", "sigma_nm")
     kind = "one_load"
-    #: the pair whose ratio alone the λ/A data fix (DESIGN.md section 2)
+    #: the pair whose ratio alone the λ/A data fix (docs/model.md section 2)
     ratio_pair = ("N0_J_s", "k_N_m")
 
     def row_parameters(self, p, F_N_nN, v_um_s):

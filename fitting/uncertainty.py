@@ -22,7 +22,7 @@ curves, ``rippljax fit-profile`` through the simulator):
   optimum, whichever optimiser produced it.
 
 For λ/A data without the lateral force the null direction is
-(ln N0, ln k) → (ln N0 + c, ln k + c), the exact symmetry of DESIGN.md
+(ln N0, ln k) → (ln N0 + c, ln k + c), the exact symmetry of docs/model.md
 section 2: N0/k is identifiable, N0 and k are not.
 """
 

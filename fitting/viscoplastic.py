@@ -1,6 +1,6 @@
 """Fitting with a viscoplastic τ: the series through the simulator itself, τ fixed or free (issue 16).
 
-τ adds the group vτ/σ to Γ (DESIGN.md section 8), so λ/σ, A·v/(Nσ) and F_L,max/(kσ)
+τ adds the group vτ/σ to Γ (docs/model.md section 8), so λ/σ, A·v/(Nσ) and F_L,max/(kσ)
 are functions of two groups, f(Γ, vτ/σ), and the one-axis master curves do not
 apply. This fit falls back to the simulator (the master curves do not get a second
 axis: a table of the 68 Γ nodes times ≈ 10 nodes in vτ/σ is ≈ 700 long lines,

@@ -1,6 +1,6 @@
 """The batch driver: many lines of one pile-up law, each distinct dimensionless key run once.
 
-The tip's motion depends on Γ = N0/(kσv), α and L/σ alone (DESIGN.md section
+The tip's motion depends on Γ = N0/(kσv), α and L/σ alone (docs/model.md section
 2), and λ/σ, A·v/(Nσ) with it. So a batch maps every requested line to its
 dimensionless key (Γ, L/σ), simulates each distinct key once, and returns the
 dimensionless observables; callers scale back (λ by σ, heights by Nσ/v).

@@ -10,7 +10,7 @@ columns run along the fast-scan axis (pixel p). Definitions:
 
 - Steady part: the columns of each row in the central 60 % of its extent
   (:func:`rippljax.model.steady.steady_columns`, as ``rippljax measure`` and
-  DESIGN.md section 5), every row. Each row's steady segment detrended
+  docs/model.md section 5), every row. Each row's steady segment detrended
   (offset and tilt by least squares, ``rippljax measure``'s default line
   levelling, so that a levelled image is left as it is and a simulated one is
   levelled the same way), minus its tapered mean, the taper sin²(πu), u from

@@ -1,4 +1,4 @@
-"""Observables of a simulated line (DESIGN.md section 5), hard and smooth.
+"""Observables of a simulated line (docs/model.md section 5), hard and smooth.
 
 Steady part: the line [0, L] without its first and last 20 %. Hard
 observables are what an analyst reads off the profile; the smooth ones are

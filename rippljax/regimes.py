@@ -1,6 +1,6 @@
 """Critical values and regimes: where ripples start (Γ_c), turn into bumps (Γ_b) and stop (Γ_u).
 
-Γ = N0/(kσv) alone sets the tip's motion (DESIGN.md section 2), so every
+Γ = N0/(kσv) alone sets the tip's motion (docs/model.md section 2), so every
 critical value is a critical Γ mapped back to one parameter with the others
 fixed: k_c = N0/(σ v Γ_c), v_c = N0/(k σ Γ_c), and, with N0 following N (the
 paper's figures 3(b), 4(a): both follow the load), N_c = N·Γ_c/Γ.
@@ -16,7 +16,7 @@ paper's figures 3(b), 4(a): both follow the load), N_c = N·Γ_c/Γ.
 - Γ_b: ripples become separate bumps when λ exceeds the width of one stick
   trace (the kernel's support above 1 % of its peak; 9.6σ for α = 1/2).
 - Γ_u: above it the tip never slips (permanent stick). λ diverges roughly as
-  (Γ_u − Γ)^−2 (DESIGN.md section 3); Γ_u is the pole of λ = C (Γ_u − Γ)^−p
+  (Γ_u − Γ)^−2 (the bumps regime of docs/model.md section 3); Γ_u is the pole of λ = C (Γ_u − Γ)^−p
   (p free, about 2.2) fitted to λ measured on long lines close to the edge. A finite line shows the
   edge lower (where λ exceeds the line); Γ_u here is the infinite-line value.
 """

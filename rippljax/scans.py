@@ -1,4 +1,4 @@
-"""Scan programs: repeated passes over one line, and raster images of parallel lines (DESIGN.md section 8).
+"""Scan programs: repeated passes over one line, and raster images of parallel lines (docs/model.md section 8).
 
 A *stroke* is one run of the 1-D solver along a line, forwards (+x, a trace)
 or backwards (−x); a scan program is a sequence of strokes, each starting

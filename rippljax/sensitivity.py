@@ -1,6 +1,6 @@
 """Sensitivity: elasticities d ln λ / d ln p and d ln A / d ln p of the smooth observables, batched.
 
-By the dimensionless form (DESIGN.md section 2) λ = σ·f(Γ, L/σ) and
+By the dimensionless form (docs/model.md section 2) λ = σ·f(Γ, L/σ) and
 A = (Nσ/v)·g(Γ, L/σ) with Γ = N0/(kσv), so each line needs only the two-column
 Jacobian of (ln f, ln g) with respect to (ln Γ, ln L/σ): one forward-mode
 ``jax.jacfwd`` per distinct line, run by the batch driver (points sharing Γ

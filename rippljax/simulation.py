@@ -149,7 +149,7 @@ def simulate(scene: Scene, solver: AbstractTipSolver | None = None, *, layout: L
 
 
 def line_of(scene: Scene, layout: Layout) -> Line:
-    """The scene in the solvers' dimensionless terms (DESIGN.md section 2), on the layout's grid."""
+    """The scene in the solvers' dimensionless terms (docs/model.md section 2), on the layout's grid."""
     dtype = jnp.result_type(float)
     length = jnp.asarray(scene.length_over_sigma, dtype)
     tau = None if scene.indentation_tau_s is None else jnp.asarray(scene.tau_over_transit, dtype)
@@ -180,7 +180,7 @@ def initial_exposure_fields(scene: Scene, length, n_nodes: int) -> Fields:
 
 
 def initial_fields(scene: Scene, length, n_nodes: int) -> Fields:
-    """Ŵ′ and Ŵ″ of the scene's initial surface on the solver's grid (Ŵ = h/(Nσ/v), DESIGN.md section 8).
+    """Ŵ′ and Ŵ″ of the scene's initial surface on the solver's grid (Ŵ = h/(Nσ/v), docs/model.md section 8).
 
     The heights are interpolated linearly to the grid's nodes (held at their end
     values beyond the given x), the two derivatives taken by central differences.

@@ -1,6 +1,6 @@
 """``sweep``: the observables over a 1-D or 2-D grid of N, N0, k, v, σ, batched with ``vmap``.
 
-The tip's motion depends on Γ = N0/(kσv), α and L/σ alone (DESIGN.md section
+The tip's motion depends on Γ = N0/(kσv), α and L/σ alone (docs/model.md section
 2), and λ/σ, A·v/(Nσ) with it. So a sweep first maps every grid point to its
 dimensionless key (Γ, L/σ), simulates each distinct key once (a sweep over N
 with N0 fixed is one line), then scales back: λ by σ, heights by Nσ/v.

@@ -61,7 +61,7 @@ Accuracy (measured, alpha = 1/2, L = 200 sigma): second order in dx (about
 Gamma = 1.5, for dx = 1/25 against the dx -> 0 extrapolation); in ds the
 default scheme's error at ds = 1/100 is below 0.02 %.
 
-Raster images (DESIGN.md section 8)
+Raster images (docs/model.md section 8)
 -----------------------------------
 ``raster_reference`` scans parallel lines with the separable deposit (the
 1-D kernel times a transverse Gaussian of half-width sigma): a plain loop
@@ -563,7 +563,7 @@ def alpha_3d():
 
 
 # ---------------------------------------------------------------------------
-# The separable raster (DESIGN.md section 8): a loop over lines and strokes
+# The separable raster (docs/model.md section 8): a loop over lines and strokes
 # ---------------------------------------------------------------------------
 def _stroke_directions(pattern, line, retrace):
     """The strokes of scan line ``line``, True for backward (-x).

@@ -166,7 +166,7 @@ def test_regime_bounds_as_stated(bounds, law):
         assert round(1.0 / b.Gamma_c_criterion, 3) == 1.406  # the paper's appendix A.1.2
     # the trace width against the kernel's own root
     assert b.trace_width_over_sigma == pytest.approx(trace_width_of_kernel(alpha), abs=2e-3)
-    # ordering and docs/model.md's round numbers (1D: Γ_c ≈ 0.55, Γ_b ≈ 1.2, Γ_u ≈ 2.0)
+    # ordering and docs/model.md's rounded values (1D: Γ_c ≈ 0.55, Γ_b ≈ 1.2, Γ_u ≈ 2.0)
     assert b.Gamma_c < b.Gamma_c_criterion < b.Gamma_b < b.Gamma_u
     if law == "1d":
         assert b.Gamma_c == pytest.approx(0.55, abs=0.01)

@@ -6,7 +6,7 @@ a backward stroke as the reference line of the mirrored surface, float64 at dx �
 the image observables computed by its own implementation of their definitions (the continuous 2-D
 spectrum's maximum, refined by Nelder-Mead rather than by rippljax's parabola through bins).
 
-Where the raster is deterministic (Δy ≥ 1.5σ at Γ 0.6-1.0: DESIGN.md section 9's rows) rj.raster's
+Where the raster is deterministic (Δy ≥ 1.5σ at Γ 0.6-1.0: docs/model.md section 9's rows) rj.raster's
 image λ and A agree with the reference within 1 %, for raster, zigzag, raster with retrace and
 zigzag with start offsets, on 12 lines of 3 µm. The comparison discriminates: a reference whose
 transverse weights are off (half-width 1.1σ, so w(1) 1.4x too large at Δy = 2σ), or whose zigzag runs

@@ -2,7 +2,7 @@
 
 Readers return a :class:`Topography` (heights in nm, lines along the fast-scan
 axis); :func:`measure_image` levels it and measures every line with the
-definitions of :func:`rippljax.observables` (DESIGN.md section 5). Command
+definitions of :func:`rippljax.observables` (docs/model.md section 5). Command
 line: ``rippljax measure``.
 """
 

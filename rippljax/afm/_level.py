@@ -5,7 +5,7 @@
   polynomial (degree 1 by default: offset and tilt), fitted over the columns
   given (by default the steady part, because the start and stop pits at the
   line's ends would tilt a fit over the whole line).
-- ``steady_columns``: the steady part of DESIGN.md section 5, the line without
+- ``steady_columns``: the steady part of docs/model.md section 5, the line without
   its first and last ``trim`` (20 %) of the scanned extent, as in the
   simulator's observables (there the extent is [0, L]; here it is the first
   to the last pixel of the line).
@@ -17,7 +17,7 @@ import numpy as np
 
 from ..model.steady import steady_columns  # noqa: F401 - one definition, re-exported here
 
-#: DESIGN.md section 5: the steady part drops this fraction at each end
+#: docs/model.md section 5: the steady part drops this fraction at each end
 STEADY_TRIM = 0.2
 
 

@@ -1,6 +1,6 @@
 """Master curves: the simulator's hard observables as smooth functions of Γ alone.
 
-In the dimensionless form (DESIGN.md section 2) the tip's motion depends on
+In the dimensionless form (docs/model.md section 2) the tip's motion depends on
 Γ = N0/(kσv) only (given the pile-up α and a line long enough), so
 
     λ/σ = f(Γ),   A·v/(Nσ) = g(Γ),   h_max·v/(Nσ) = m(Γ),   F_L,max/(kσ) = p(Γ).

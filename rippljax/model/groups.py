@@ -1,4 +1,4 @@
-"""The dimensionless groups of the model (DESIGN.md section 2), in the paper's units, in one place.
+"""The dimensionless groups of the model (docs/model.md section 2), in the paper's units, in one place.
 
 With ξ = x/σ, s = vt/σ and Ũ = U/(kσ²) the tip's motion depends on Γ alone
 (given the pile-up α and L/σ); heights scale with Nσ/v and forces with kσ.

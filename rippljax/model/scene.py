@@ -54,7 +54,7 @@ class Surface(eqx.Module):
 class Exposure(eqx.Module):
     """The viscoplastic exposure e(x) (s) a line starts from: x_nm increasing (nm from the line's start), time_s.
 
-    e is the time-integral of exp(−(x − x0)²/(2σ²)) over the passes so far (DESIGN.md
+    e is the time-integral of exp(−(x − x0)²/(2σ²)) over the passes so far (docs/model.md
     section 8): seconds of tip contact, weighted by the distance from the tip. A
     scan program that carries the exposure between passes gives each line the
     earlier lines' exposure here (read off :attr:`rippljax.Simulation.exposure_s`,
@@ -78,7 +78,7 @@ class Scene(eqx.Module):
         length_um: line length (µm).
         alpha: pile-up factor of eq. (1), set by ``pileup``.
         indentation_tau_s: the viscoplastic time constant τ (s) of the
-            indentation rate (DESIGN.md section 8), or None for the paper's
+            indentation rate (docs/model.md section 8), or None for the paper's
             constant rate. Present, it is a leaf like the others.
         initial_surface: the :class:`Surface` the line starts from, or None for
             a flat one.
@@ -103,7 +103,7 @@ class Scene(eqx.Module):
     pileup: str = eqx.field(static=True, default="1d")
     outputs: Outputs = eqx.field(static=True, default=Outputs())
 
-    # -- dimensionless groups (DESIGN.md section 2) -------------------------
+    # -- dimensionless groups (docs/model.md section 2) -------------------------
     @property
     def Gamma(self):
         """Γ = N0 / (k σ v): the one group that sets the tip's motion."""
@@ -252,7 +252,7 @@ def make_scene(
 
 
 # Figure 3 of the paper: σ = 50 nm, k = 2 N/m, v = 10 µm/s, U0/A = 6e-6 J/m, so
-# N0 = 6e-6 J/m · N scales with N (DESIGN.md section 1).
+# N0 = 6e-6 J/m · N scales with N (docs/model.md section 1).
 _FIGURE_3_N = {"a": 100.0, "b": 10.0, "c": 250.0}
 U0_OVER_A_J_M = 12e-15 / 2e-9
 

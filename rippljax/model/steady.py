@@ -1,4 +1,4 @@
-"""The steady part of a line, [0.2 L, 0.8 L], and the sin² taper over it (DESIGN.md section 5).
+"""The steady part of a line, [0.2 L, 0.8 L], and the sin² taper over it (docs/model.md section 5).
 
 The ends of a line carry the start and stop pits, so every observable reads
 the middle 60 % only; the taper makes the smooth observables continuous as

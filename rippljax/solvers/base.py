@@ -23,7 +23,7 @@ from .slips import SlipLog
 
 
 class Line(eqx.Module):
-    """One line in the dimensionless form of DESIGN.md section 2, what every solver reads.
+    """One line in the dimensionless form of docs/model.md section 2, what every solver reads.
 
     Gamma: Γ = N0/(kσv); alpha: the pile-up factor; length: L/σ (all in the
     solver's float dtype, possibly traced). scene: the physical scene, for tip

@@ -5,7 +5,7 @@ let it jump when that minimum vanishes. Here the tip obeys its equation of motio
 
     m ẍ0 + γ ẋ0 = -∂U/∂x0,   U = U_int + ½ k (x0 - v t)².
 
-In the dimensionless form of DESIGN.md section 2 (ξ = x/σ, s = vt/σ,
+In the dimensionless form of docs/model.md section 2 (ξ = x/σ, s = vt/σ,
 Ũ = U/(kσ²), so ∂U/∂x0 = kσ ∂Ũ/∂ξ, ẋ0 = v ξ', ẍ0 = (v²/σ) ξ'', ' = d/ds):
 
     μ ξ'' + ε ξ' = s - φ(ξ),   φ(ξ) = ξ + Ũ_int'(ξ),

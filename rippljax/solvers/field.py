@@ -1,7 +1,7 @@
 """The surface as the solvers hold it: Ŵ′ and Ŵ″ on a uniform grid, read and grown in a window.
 
 Ŵ is the dimensionless interaction potential per unit Γ (W = Γ·Ŵ, h = (Nσ/v)·Ŵ,
-DESIGN.md section 2). The solvers need its slope (the force) and curvature (the
+docs/model.md section 2). The solvers need its slope (the force) and curvature (the
 stability of the tip's well), so they keep Ŵ′ and Ŵ″ as fields, grown by the
 kernel's analytic derivatives, and interpolate Ŵ′ with its nodal slopes Ŵ″ (C¹
 Hermite). A step touches only a window around the tip (``dynamic_slice`` /

@@ -5,7 +5,7 @@ step there (a left-point rule) and, if the tip's branch of φ has vanished by
 the step's end, lands the tip where φ next rises through the support. Slip
 instants are quantised to the step, so it converges at first order and needs a
 fine support step; its gradients are not the derivative of the physics
-(DESIGN.md section 4). It is the exact reference the smooth tracker is
+(docs/model.md section 4). It is the exact reference the smooth tracker is
 validated against.
 """
 

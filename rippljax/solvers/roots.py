@@ -1,7 +1,7 @@
 """The roots a quasi-static tip step needs, each found without gradients and given its implicit tangent.
 
 φ(ξ) = ξ + W′(ξ) is the support position at which the tip sits at ξ (force
-balance, DESIGN.md section 4); the tip rides a rising branch of φ and slips
+balance, docs/model.md section 4); the tip rides a rising branch of φ and slips
 when the branch ends at a fold (φ′ = 0). Every root here (the tip's
 equilibrium, the fold, the landing point) is located by a bracketed search on
 the C¹ Hermite interpolant of the window's fields, with ``stop_gradient``, and

@@ -14,7 +14,7 @@ step shares):
    the tip, the deposit point solved from it (one Newton step on x = M(x)),
    then the fold test is redone with the deposit there;
 4. if the branch vanishes inside the step, locates the fold instant s* with
-   the potential interpolated to s* (the event-consistent tracker of DESIGN.md
+   the potential interpolated to s* (the event-consistent tracker of docs/model.md
    section 4), and the landing point where φ next rises through s*; the step
    ends at s*, and the next one starts there from the landing point, so every
    ripple period is stepped from its own slip.

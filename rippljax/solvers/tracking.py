@@ -145,7 +145,7 @@ def init(line: Line, layout: Layout) -> TrackerState:
     if line.tau is not None:
         if line.initial_exposure is None:  # fresh material
             exposure, exposure_window = field.zeros(layout.n_nodes, dtype), field.zeros(layout.n_window, dtype)
-        else:  # an earlier pass's exposure (a scan program that carries it, DESIGN.md section 8)
+        else:  # an earlier pass's exposure (a scan program that carries it, docs/model.md section 8)
             exposure = line.initial_exposure
             exposure_window = field.read(exposure, start, layout.n_window)
     return TrackerState(
@@ -376,7 +376,7 @@ def _decay(line: Line, frame: Frame, tip, ds):
 
 
 def rate_factor(line: Line, frame: Frame, tip, ds_n):
-    """The viscoplastic factor r̄ of this step's indentation rate (DESIGN.md section 8), or None without τ.
+    """The viscoplastic factor r̄ of this step's indentation rate (docs/model.md section 8), or None without τ.
 
     The rate is scaled by r = exp(−e(x0)/τ̂), e the exposure at the tip (in units of
     σ/v, τ̂ = vτ/σ). Over the step e(x0) grows at the rate ρ (:func:`_decay`), so the
