@@ -1,4 +1,4 @@
-"""Fitting with a viscoplastic τ: the series through the simulator itself, τ fixed or free (issue 16).
+"""Fitting with a viscoplastic τ: the series through the simulator itself, τ fixed or free.
 
 τ adds the group vτ/σ to Γ (docs/model.md section 8), so λ/σ, A·v/(Nσ) and F_L,max/(kσ)
 are functions of two groups, f(Γ, vτ/σ), and the one-axis master curves do not

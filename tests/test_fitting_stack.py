@@ -122,10 +122,7 @@ def test_one_levenberg_marquardt_in_the_tree():
 
 
 def test_no_function_in_fitting_over_80_lines():
-    exempt = {"measurements.py"}  # the series readers, changed by the input-check work (issue 21) beside this
     for path in sorted((ROOT / "fitting").glob("*.py")):
-        if path.name in exempt:
-            continue
         for node in ast.walk(ast.parse(path.read_text())):
             if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)):
                 assert node.end_lineno - node.lineno + 1 <= 80, (path.name, node.name)
