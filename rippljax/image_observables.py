@@ -45,7 +45,7 @@ columns run along the fast-scan axis (pixel p). Definitions:
 - ``wavelength_nm``: 1/f_x of the peak, the ripple period along the fast axis
   (the lines' λ); ``row_wavelength_nm``: each row's own, the sub-bin peak of
   its tapered 16-fold zero-padded power spectrum (as ``rippljax measure``'s)
-  within ±20 % of the image's f_x.
+  within ±20 % of the image's f_x (NaN for every row when the image has no ripples).
 - ``orientation_deg``: −atan2(f_y, f_x) of the peak, the angle of the ridges
   against the slow axis: 0 for ridges across the scan lines, positive when a
   ridge moves to +x as the line number grows (a ridge line x = x0 + y·tanθ).
@@ -265,6 +265,7 @@ def observe_image(height, pixel_nm, line_spacing_nm=None, *, trim: float = STEAD
     rlog = xp.log(xp.maximum(row_power, 1e-300 if dtype == np.float64 else 1e-37))
     take = (lambda a, i: xp.take_along_axis(a, i[:, None], axis=1)[:, 0])
     fk = fr[k] + _vertex(xp, take(rlog, k - 1), take(rlog, k), take(rlog, k + 1)) / (nr * pixel_nm)
+    fk = xp.where(xp.isnan(fx0), np.nan, fk)  # no image peak: no window to look in, no row λ either
     return ImageObservables(
         wavelength_nm=1.0 / fx0, amplitude_nm=amplitude, orientation_deg=orientation,
         adjacent_correlation=adjacent, peak_width_fast=width_fast, peak_width_slow=width_slow,

@@ -126,6 +126,16 @@ def test_rounding_relief_has_no_ripples():
     assert all(math.isnan(w) for w in _wavelengths(np.full((4, 301), 3.0)))  # constant: as before
 
 
+def test_rows_of_an_image_without_ripples_have_no_wavelength_either():
+    # the rows' λ are searched near the image's peak: without one, no row has a λ (not the lowest bin's)
+    rng = np.random.default_rng(3)
+    for image in (np.full((4, 301), 3.0), rng.normal(size=(8, 154))):
+        for obs in (rj.observe_image(image, 10.0, 40.0), imobs.jit_observe_image(jnp.asarray(image, jnp.float32), 10.0, 40.0)):
+            assert np.all(np.isnan(np.asarray(obs.row_wavelength_nm)))
+    rippled = rj.observe_image(RIPPLES[:4], 10.0, 40.0)
+    assert np.asarray(rippled.row_wavelength_nm) == pytest.approx(200.0, rel=0.01)
+
+
 def test_white_noise_has_no_ripples():
     rng = np.random.default_rng(21)
     for shape in ((1, 306), (8, 154), (64, 600)):
@@ -264,14 +274,14 @@ def test_fit_json_is_strict(capsys, tmp_path, monkeypatch):
 
 
 def test_every_command_writes_json_through_the_strict_helper():
-    """One writer of JSON for every command (``json_text``: non-finite numbers as null, ``allow_nan=False``)."""
+    """One writer of JSON for the library and every command (``rippljax.json_values.json_text``: non-finite numbers as null, ``allow_nan=False``)."""
     import pathlib
 
-    import rippljax.cli as cli
     from rippljax.cli.common import json_text
 
-    folder = pathlib.Path(cli.__file__).parent
-    writers = {path.name for path in folder.glob("*.py") if "json.dump" in path.read_text(encoding="utf-8")}
-    assert writers == {"common.py"}, writers
+    root = pathlib.Path(rj.__file__).parent.parent
+    writers = {path.relative_to(root).as_posix() for folder in ("rippljax", "fitting")
+               for path in (root / folder).rglob("*.py") if "json.dump" in path.read_text(encoding="utf-8")}
+    assert writers == {"rippljax/json_values.py"}, writers
     assert strict_json(json_text({"a": math.inf, "b": [math.nan, 1.0], "c": np.float32("nan")})) == \
         {"a": None, "b": [None, 1.0], "c": None}
