@@ -40,6 +40,9 @@ import jax.numpy as jnp
 import numpy as np
 import optax
 
+from rippljax import arguments as arg
+
+from . import accepted
 from .uncertainty import RTOL_FINITE_DIFFERENCE, converged, gauss_newton_decrease, rtol_for
 
 #: methods of :func:`solve`
@@ -80,6 +83,8 @@ def _optimistix_batch(problem, z0, max_steps, rtol, atol):
     return jax.vmap(one)(z0)
 
 
+@arg.accepts("fitting.optimistix_lm", problem=accepted.PROBLEM, z0=accepted.STARTS, max_steps=arg.Whole(1),
+             rtol=arg.Number(0.0), atol=arg.Number(0.0), progress=arg.Flag())
 def optimistix_lm(problem, z0, *, max_steps=256, rtol=1e-10, atol=1e-10, progress=False) -> Solution:
     """``optimistix.LevenbergMarquardt`` from each row of ``z0`` (vmapped)."""
     z, c, n = _optimistix_batch(problem, jnp.asarray(z0), max_steps, rtol, atol)
@@ -114,6 +119,8 @@ def _adam_batch(problem, z0, steps, learning_rate):
     return jax.vmap(one)(z0)
 
 
+@arg.accepts("fitting.adam", problem=accepted.PROBLEM, z0=accepted.STARTS, steps=arg.Whole(1),
+             learning_rate=arg.Number(0.0, lo_open=True), progress=arg.Flag())
 def adam(problem, z0, *, steps=3000, learning_rate=0.1, progress=False) -> Solution:
     """``optax.adam`` (cosine-decayed learning rate) on χ²(z) from each row of ``z0``: ``steps`` steps on the
     problem's soft form (``problem.soft()``: its onset hinge softened), then ``steps`` more on the problem
@@ -150,6 +157,7 @@ def _lbfgs_batch(problem, z0, steps):
     return jax.vmap(one)(z0)
 
 
+@arg.accepts("fitting.lbfgs", problem=accepted.PROBLEM, z0=accepted.STARTS, steps=arg.Whole(1), progress=arg.Flag())
 def lbfgs(problem, z0, *, steps=300, progress=False) -> Solution:
     """``optax.lbfgs`` (zoom line search) on χ²(z) from each row of ``z0``."""
     z, c, history = _lbfgs_batch(problem, jnp.asarray(z0), steps)
@@ -158,15 +166,10 @@ def lbfgs(problem, z0, *, steps=300, progress=False) -> Solution:
     return Solution(np.asarray(z), np.asarray(c), _converged_at(history), METHOD_NAMES["lbfgs"])
 
 
-def check_method(method):
-    """ValueError naming ``method`` unless it is one of :data:`METHODS`."""
-    if not isinstance(method, str) or method not in METHODS:
-        raise ValueError(f"method: expected one of {', '.join(METHODS)}, got {method!r}")
-
-
+@arg.accepts("fitting.solve", problem=accepted.PROBLEM, z0=accepted.STARTS, method=arg.Choice(METHODS),
+             progress=arg.Flag())
 def solve(problem, z0, method="lm", progress=False) -> Solution:
     """Minimise the traceable ``problem``'s χ² from every row of ``z0`` with ``method`` (:data:`METHODS`)."""
-    check_method(method)
     if method == "lm":
         return traceable_lm(problem, z0, progress=progress)
     if method == "optimistix":
@@ -366,6 +369,8 @@ class HostSolution(NamedTuple):
     stop: str  # why the loop ended
 
 
+@arg.accepts("fitting.central_difference", batch=arg.Callback(optional=False, flag=False),
+             x=accepted.PARAMETERS, h=arg.Number(0.0, lo_open=True))
 def central_difference(batch, x, h):
     """(f(x), aux(x), J) with J the central-difference Jacobian of f at ``x`` (step ``h``), one call of ``batch``.
 
@@ -381,6 +386,10 @@ def central_difference(batch, x, h):
     return F[0], aux[0], J
 
 
+@arg.accepts("fitting.solve_host", evaluate=arg.Callback(optional=False, flag=False), x0=accepted.PARAMETERS,
+             max_iter=arg.Whole(0), mu=arg.Number(0.0, lo_open=True), max_step=arg.Number(0.0, lo_open=True),
+             tries=arg.Whole(1), rtol=arg.Number(0.0, lo_open=True, optional=True), chi2_rtol=arg.Number(0.0),
+             chi2_atol=arg.Number(0.0), step_atol=arg.Number(0.0))
 def solve_host(evaluate, x0, *, max_iter=15, mu=1e-3, max_step=0.5, tries=3, rtol=None,
                chi2_rtol=1e-5, chi2_atol=1e-2, step_atol=1e-5) -> HostSolution:
     """:func:`levenberg_marquardt` on a host problem from one start, ``evaluate(x) -> (r, J, aux)``; then the

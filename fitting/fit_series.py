@@ -8,6 +8,10 @@ before any computation, and a bad one is a ValueError naming the parameter.
 
 from __future__ import annotations
 
+from rippljax import arguments as arg
+
+from . import accepted
+from .driver import METHODS
 from .master_fit import check_arguments, fit_master
 from .measurements import Series
 from .result import FitResult
@@ -16,6 +20,9 @@ from .viscoplastic import fit_viscoplastic
 __all__ = ["FitResult", "fit"]
 
 
+@arg.accepts("fitting.fit", series=accepted.SERIES, pileup=accepted.PILEUP, fix=accepted.FIX, offset=arg.Flag(),
+             method=arg.Choice(METHODS), n_starts=arg.Whole(1, optional=True), progress=arg.Flag(),
+             curves=accepted.CURVES, tau=accepted.TAU_OR_NONE)
 def fit(series: Series, *, pileup="1d", fix=None, offset=False, method="lm", n_starts=None,
         progress=False, curves=None, tau=None) -> FitResult:
     """Fit a series (see the module docstring and docs/sections/fitting.md).
@@ -30,7 +37,7 @@ def fit(series: Series, *, pileup="1d", fix=None, offset=False, method="lm", n_s
     Runs in float64 (``jax.enable_x64`` inside, the global setting is left alone),
     so the exact N0/k symmetry shows as a singular value at rounding level.
     """
-    check_arguments(series, pileup, offset, method, n_starts, progress, curves, tau)
+    check_arguments(series, method, curves, tau)
     if tau is not None:
         return fit_viscoplastic(series, tau=tau, pileup=pileup, fix=fix, offset=offset,
                                 n_starts=3 if n_starts is None else n_starts, progress=progress)

@@ -13,9 +13,9 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from rippljax.master import MasterCurves, master_curves
+from rippljax.master import master_curves
 
-from .driver import check_method, convergence, solve
+from .driver import convergence, solve
 from .measurements import Series
 from .models import canonical_fixes, canonical_name, check_within_bounds, model_for
 from .problem import make_problem, starting_points
@@ -23,25 +23,9 @@ from .result import FitResult
 from .uncertainty import analyse, convergence_record, correlation, derived, parameter_report
 
 
-def _check_flag(name, value):
-    if not isinstance(value, (bool, np.bool_)):
-        raise ValueError(f"{name}: expected True or False, got {value!r}")
-
-
-def check_arguments(series, pileup, offset, method, n_starts, progress, curves, tau=None) -> None:
-    """ValueError naming the parameter for each argument of :func:`fitting.fit` that cannot be fitted with."""
-    if not isinstance(series, Series):
-        raise ValueError(f"series: expected a fitting.Series (fitting.read_series), got {type(series).__name__}")
-    if pileup not in ("1d", "3d"):
-        raise ValueError(f"pileup: expected 1d or 3d, got {pileup!r}")
-    _check_flag("offset", offset)
-    _check_flag("progress", progress)
-    check_method(method)
-    if n_starts is not None and (isinstance(n_starts, (bool, np.bool_)) or not isinstance(n_starts, (int, np.integer))
-                                 or n_starts < 1):
-        raise ValueError(f"n_starts: must be an integer >= 1, got {n_starts!r}")
-    if curves is not None and not isinstance(curves, MasterCurves):
-        raise ValueError(f"curves: expected rippljax.MasterCurves, got {type(curves).__name__}")
+def check_arguments(series, method, curves, tau=None) -> None:
+    """ValueError naming the parameter for the combinations of :func:`fitting.fit`'s arguments that cannot
+    be fitted with (each argument alone is checked at the door: :data:`rippljax.arguments.ACCEPTS`)."""
     if tau is not None and method != "lm":
         raise ValueError(f"method: a fit with tau runs the driver's host Levenberg-Marquardt through the simulator "
                          f"(method 'lm'); got {method!r}")
@@ -54,7 +38,7 @@ def check_arguments(series, pileup, offset, method, n_starts, progress, curves, 
 def fit_master(series: Series, *, pileup="1d", fix=None, offset=False, method="lm", n_starts=12, progress=False,
                curves=None) -> FitResult:
     """Fit ``series`` through the master curves of ``pileup`` (arguments as :func:`fitting.fit`), in float64."""
-    check_arguments(series, pileup, offset, method, n_starts, progress, curves)
+    check_arguments(series, method, curves)
     n_starts = 12 if n_starts is None else n_starts
     with jax.enable_x64(True):
         curves = master_curves(pileup) if curves is None else curves

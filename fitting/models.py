@@ -18,6 +18,10 @@ import math
 import jax.numpy as jnp
 import numpy as np
 
+from rippljax import arguments as arg
+
+from . import accepted
+
 #: Physical bounds of every parameter (generous: they only keep the optimiser in a sane box).
 BOUNDS = {
     "N_nm_s": (1e-3, 1e6),
@@ -91,6 +95,7 @@ class LoadSeries(_ByValue):
         return b
 
 
+@arg.accepts("fitting.model_for", series=accepted.SERIES, offset=arg.Flag())
 def model_for(series, offset: bool = False):
     """:class:`OneLoad` if every row has the same load, else :class:`LoadSeries`."""
     if series.one_load:
@@ -124,8 +129,6 @@ def canonical_fixes(fix, canonical) -> dict:
     A parameter fixed twice, under the same or another spelling (``k=2`` and ``k_N_m=3``), is a ValueError
     naming both, even when the values agree: one of them would be silently ignored.
     """
-    if fix is not None and not isinstance(fix, (dict, list, tuple)):
-        raise ValueError(f"fix: expected a dict of name -> value or (name, value) pairs, got {type(fix).__name__}")
     items = fix.items() if isinstance(fix, dict) else (fix or ())
     items = list(items)
     for item in items:

@@ -4,7 +4,13 @@ from __future__ import annotations
 
 import numpy as np
 
+from rippljax import arguments as arg
 
+from . import accepted
+
+
+@arg.accepts("fitting.plot_fit", result=accepted.RESULT, series=accepted.SERIES, path=arg.Path(optional=True),
+             curves=accepted.CURVES)
 def plot_fit(result, series, path=None, curves=None):
     """Data with error bars, model curves from the master curves; x axis F_N (load series) or v.
 

@@ -48,10 +48,12 @@ import numpy as np
 from jax.scipy.special import ndtr
 
 import rippljax as rj
+from rippljax import arguments as arg
 from rippljax.batch import run_lines
 from rippljax.model import groups
 from rippljax.solvers.field import grid_origin, grid_spacing
 
+from . import accepted
 from .driver import central_difference, solve_host
 from .models import canonical_fixes
 from .result import FitResult
@@ -315,25 +317,11 @@ def _starts(data: ProfileData, fixed: dict, v: float, curves, n_spread: int = 9)
     return cands
 
 
-def _check_arguments(data, v_um_s, pileup, max_iter, source) -> float:
-    """ValueError naming the parameter for each argument :func:`fit_profile_data` cannot fit with; v (µm/s)."""
-    if not isinstance(data, ProfileData):
-        raise ValueError(f"data: expected a fitting.profile.ProfileData (rippljax.afm computes it), got "
-                         f"{type(data).__name__}")
-    if isinstance(v_um_s, (bool, np.bool_)) or not isinstance(v_um_s, (int, float, np.integer, np.floating)):
-        raise ValueError(f"v_um_s: the scan velocity must be a number of µm/s, got {v_um_s!r}")
-    v = float(v_um_s)
-    if not (math.isfinite(v) and v > 0):
-        raise ValueError(f"v_um_s: the scan velocity must be a positive number of µm/s, got {v_um_s}")
-    if pileup not in ("1d", "3d"):
-        raise ValueError(f"pileup: expected 1d or 3d, got {pileup!r}")
-    if isinstance(max_iter, (bool, np.bool_)) or not isinstance(max_iter, (int, np.integer)) or max_iter < 0:
-        raise ValueError(f"max_iter: must be an integer >= 0, got {max_iter!r}")
-    if not isinstance(source, str):
-        raise ValueError(f"source: expected the name of the measured file (a str), got {type(source).__name__}")
+def _check_arguments(data, source) -> None:
+    """ValueError naming ``data`` when it holds no line to fit (each argument alone is checked at the door:
+    :data:`rippljax.arguments.ACCEPTS`)."""
     if data.n_lines < 1:
         raise ValueError(f"data: {source or 'profile'}: no rippled lines to fit")
-    return v
 
 
 def _weights(data: ProfileData):
@@ -432,6 +420,9 @@ def _report(fixed, free, ratio_only, lp, analysis, v):
     return {n: values[n] for n in PARAMETERS}, {n: errors[n] for n in PARAMETERS}, identifiable, derived, p
 
 
+@arg.accepts("fitting.fit_profile_data", data=arg.Instance(("fitting.profile:ProfileData",)),
+             v_um_s=arg.Number(0.0, lo_open=True, unit="um/s (the scan velocity)"), fix=accepted.FIX,
+             pileup=accepted.PILEUP, max_iter=arg.Whole(0), solver=arg.SOLVER, source=arg.Text())
 def fit_profile_data(data: ProfileData, *, v_um_s: float, fix: dict | None = None, pileup: str = "1d",
                      max_iter: int = 15, solver=None, source: str = "") -> FitResult:
     """Fit the simulator to the statistics ``data`` of measured lines at scan velocity ``v_um_s`` (µm/s).
@@ -441,7 +432,8 @@ def fit_profile_data(data: ProfileData, *, v_um_s: float, fix: dict | None = Non
     of rounding. ValueError (naming the parameter) for bad input.
     """
     fixed = canonical_fixes(fix, canonical)
-    v = _check_arguments(data, v_um_s, pileup, max_iter, source)
+    _check_arguments(data, source)
+    v = float(v_um_s)
     with jax.enable_x64(True):
         return _fit(data, v, fixed, pileup, max_iter, solver, source)
 

@@ -9,6 +9,7 @@ from the surrogate's predictions. It is also how the synthetic series in
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from typing import NamedTuple
 
@@ -16,8 +17,11 @@ import jax.numpy as jnp
 import numpy as np
 
 import rippljax as rj
+from rippljax import arguments as arg
 from rippljax.batch import run_lines
 from rippljax.model import groups
+
+from . import accepted
 
 
 class SeriesSimulation(NamedTuple):
@@ -39,21 +43,25 @@ def line_length_over_sigma(wavelength_over_sigma, minimum=400.0, maximum=6400.0)
 
 
 def _check_rows(**columns):
-    """ValueError naming the column unless every one is positive, finite and broadcasts to the rows of v."""
+    """ValueError naming the column unless every one broadcasts to the rows of v (each holds positive finite
+    numbers: checked at the door)."""
     n = np.size(columns["v_um_s"])
     for name, x in columns.items():
-        try:
-            a = np.asarray(x, dtype=float)
-        except (TypeError, ValueError):
-            raise ValueError(f"{name}: expected numbers, got {x!r}") from None
-        if a.dtype == bool or np.asarray(x).dtype == bool:
+        a = np.asarray(x)
+        if a.dtype == bool:
             raise ValueError(f"{name}: expected numbers, got booleans")
-        if a.size == 0 or a.ndim > 1 or a.size not in (1, n):
+        if a.ndim > 1 or a.size not in (1, n):
             raise ValueError(f"{name}: expected one value or one per row ({n}), got shape {a.shape}")
-        if not np.all(np.isfinite(a)) or np.any(a <= 0):
-            raise ValueError(f"{name}: every value must be positive and finite, got {a}")
 
 
+#: a positive finite value or one per row
+ROW_VALUES = {unit: arg.Number(0.0, lo_open=True, unit=unit, array=True) for unit in ("nm/s", "J s", "N/m", "nm", "um/s")}
+
+
+@arg.accepts("fitting.simulate_series", N_nm_s=ROW_VALUES["nm/s"], N0_J_s=ROW_VALUES["J s"], k_N_m=ROW_VALUES["N/m"],
+             sigma_nm=ROW_VALUES["nm"], v_um_s=ROW_VALUES["um/s"], pileup=accepted.PILEUP,
+             length_over_sigma=dataclasses.replace(accepted.LENGTH_OVER_SIGMA, optional=False), solver=arg.SOLVER,
+             progress=arg.Callback(), tau_s=arg.Number(0.0, lo_open=True, unit="s", optional=True))
 def simulate_series(N_nm_s, N0_J_s, k_N_m, sigma_nm, v_um_s, *, pileup="1d", length_over_sigma=400.0,
                     solver=None, progress=False, tau_s=None) -> SeriesSimulation:
     """Simulate one line per row (arrays of equal length; σ must be one value) through the batch driver.
@@ -63,15 +71,6 @@ def simulate_series(N_nm_s, N0_J_s, k_N_m, sigma_nm, v_um_s, *, pileup="1d", len
     _check_rows(N_nm_s=N_nm_s, N0_J_s=N0_J_s, k_N_m=k_N_m, sigma_nm=sigma_nm, v_um_s=v_um_s)
     if np.unique(np.asarray(sigma_nm, float)).size != 1:
         raise ValueError(f"sigma_nm: one value for the whole series, got {np.unique(np.asarray(sigma_nm, float))}")
-    if pileup not in ("1d", "3d"):
-        raise ValueError(f"pileup: expected 1d or 3d, got {pileup!r}")
-    if isinstance(length_over_sigma, (bool, np.bool_)) or not (np.ndim(length_over_sigma) == 0
-                                                             and np.isfinite(length_over_sigma)
-                                                             and float(length_over_sigma) > 0):
-        raise ValueError(f"length_over_sigma: must be a positive number of sigma, got {length_over_sigma!r}")
-    if tau_s is not None and (isinstance(tau_s, (bool, np.bool_)) or np.ndim(tau_s) != 0 or not np.isfinite(tau_s)
-                              or float(tau_s) <= 0):
-        raise ValueError(f"tau_s: must be a positive number of seconds or None, got {tau_s!r}")
     sigma = float(np.asarray(sigma_nm).reshape(-1)[0])
     n = np.size(v_um_s)
 
@@ -96,6 +95,8 @@ def simulate_series(N_nm_s, N0_J_s, k_N_m, sigma_nm, v_um_s, *, pileup="1d", len
     )
 
 
+@arg.accepts("fitting.simulator_check", result=accepted.RESULT, series=accepted.SERIES,
+             length_over_sigma=accepted.LENGTH_OVER_SIGMA)
 def simulator_check(result, series, *, length_over_sigma=None) -> dict:
     """Simulate the series at the fit's parameters; χ² and deviations against data and surrogate.
 

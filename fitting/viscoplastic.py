@@ -42,9 +42,12 @@ import jax.numpy as jnp
 import numpy as np
 
 import rippljax as rj
+from rippljax import arguments as arg
 from rippljax.batch import run_lines
 from rippljax.model import groups
 
+from . import accepted
+from .accepted import TAU_BOUNDS
 from .driver import report, solve_host
 from .master_fit import fit_master
 from .measurements import Series
@@ -55,8 +58,6 @@ from .uncertainty import (RTOL_FINITE_DIFFERENCE, analyse_jacobian, convergence_
                           derived_from_gradient, log_ratio_gradient, parameter_report)
 
 TAU = "indentation_tau_s"
-#: the range τ (s) is fitted in (and --tau accepts)
-TAU_BOUNDS = (1e-6, 1e6)
 UNITS_TAU = "s"
 #: τ starts, in units of the saturation estimate (:func:`_tau_from_saturation`); None: a τ that is
 #: all but ∞ for the series (vτ/σ = FAR_TAU_OVER_TRANSIT at its slowest row), the master curves' own model
@@ -152,26 +153,9 @@ def _data(series):
     return np.where(mask, data, 1.0), np.where(mask, err, 1.0), mask
 
 
-def _check_arguments(series, tau, pileup, n_starts, max_iter, length_over_sigma):
-    """ValueError naming the parameter for every argument :func:`fit_viscoplastic` cannot fit with."""
-    if not isinstance(series, Series):
-        raise ValueError(f"series: expected a fitting.Series (fitting.read_series), got {type(series).__name__}")
-    if pileup not in ("1d", "3d"):
-        raise ValueError(f"pileup: expected 1d or 3d, got {pileup!r}")
-    if isinstance(tau, str):
-        if tau != "free":
-            raise ValueError(f"tau: expected a number of seconds or 'free', got {tau!r}")
-    elif isinstance(tau, (bool, np.bool_)) or not isinstance(tau, (int, float, np.integer, np.floating)):
-        raise ValueError(f"tau: expected a number of seconds or 'free', got {tau!r}")
-    elif not (math.isfinite(tau) and TAU_BOUNDS[0] <= tau <= TAU_BOUNDS[1]):
-        raise ValueError(f"tau: must be a number of seconds in [{TAU_BOUNDS[0]:g}, {TAU_BOUNDS[1]:g}], got {tau}")
-    for name, value in (("n_starts", n_starts), ("max_iter", max_iter)):
-        if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, np.integer)) or value < 1:
-            raise ValueError(f"{name}: must be an integer >= 1, got {value!r}")
-    if length_over_sigma is not None and not (isinstance(length_over_sigma, (int, float, np.integer, np.floating))
-                                              and not isinstance(length_over_sigma, bool)
-                                              and math.isfinite(length_over_sigma) and length_over_sigma > 0):
-        raise ValueError(f"length_over_sigma: must be a positive number of sigma, got {length_over_sigma!r}")
+def _check_arguments(series) -> None:
+    """ValueError naming ``series`` when it has too few rippled rows for :func:`fit_viscoplastic` (each argument
+    alone is checked at the door: :data:`rippljax.arguments.ACCEPTS`)."""
     if int(np.sum(series.rippled)) < 2:
         raise ValueError("series: a fit through the simulator needs at least two rippled rows")
 
@@ -332,6 +316,9 @@ def _optimiser_record(runs, best, wall, n_starts, free_tau):
     return record
 
 
+@arg.accepts("fitting.fit_viscoplastic", series=accepted.SERIES, tau=accepted.TAU, pileup=accepted.PILEUP,
+             fix=accepted.FIX, offset=arg.Flag(), n_starts=arg.Whole(1), max_iter=arg.Whole(1), solver=arg.SOLVER,
+             progress=arg.Flag(), length_over_sigma=accepted.LENGTH_OVER_SIGMA)
 def fit_viscoplastic(series, *, tau="free", pileup="1d", fix=None, offset=False, n_starts=3, max_iter=25,
                      solver=None, progress=False, length_over_sigma=None) -> FitResult:
     """Fit a series with a viscoplastic τ through the simulator (see the module docstring).
@@ -341,7 +328,7 @@ def fit_viscoplastic(series, *, tau="free", pileup="1d", fix=None, offset=False,
     LM run). Returns a :class:`fitting.FitResult` whose names end with
     ``indentation_tau_s``; ``extra`` holds what only this fit reports.
     """
-    _check_arguments(series, tau, pileup, n_starts, max_iter, length_over_sigma)
+    _check_arguments(series)
     free_tau = isinstance(tau, str)
     model = model_for(series, offset=offset)
     solver = rj.SmoothTracker(grid_step=FIT_GRID_STEP) if solver is None else solver

@@ -1,7 +1,7 @@
 """What each public function accepts: one table, and the check at its door.
 
 Every public function of ``rippljax`` (and of the fitting layer: its series
-readers so far) is declared with :func:`accepts`, one :class:`Spec` per parameter: the declaration is a row
+readers and its fits and driver) is declared with :func:`accepts`, one :class:`Spec` per parameter: the declaration is a row
 of :data:`ACCEPTS`, and the wrapped function checks each argument against its
 spec before it does anything else, raising a ``ValueError`` that starts with
 the parameter's name (``"n_lines: ..."``; the command line spells it as its
@@ -109,8 +109,16 @@ class Number(Spec):
     deferred: bool = False
     #: the parameter whose value the function's message names this one by (None: this one's name)
     reported_as: str | None = None
+    #: words accepted in place of a number (``"free"``: a parameter to be fitted rather than held)
+    choices: tuple = ()
+    #: with ``array``: an empty array is accepted (a fit with every parameter held has none to vary)
+    empty_ok: bool = False
 
     def describe(self) -> str:
+        words = "".join(f" or {c!r}" for c in self.choices)
+        return self._describe_number() + words
+
+    def _describe_number(self) -> str:
         unit = f" {self.unit}" if self.unit else ""
         if math.isinf(self.hi) or math.isinf(self.lo):
             if math.isinf(self.hi) and math.isinf(self.lo):
@@ -122,7 +130,7 @@ class Number(Spec):
         return f"a finite number in {left}{self.lo:g}, {self.hi:g}{right}{unit}"
 
     def check_value(self, name, value):
-        if _traced(value):
+        if _traced(value) or (isinstance(value, str) and value in self.choices):
             return
         if isinstance(value, (bool, np.bool_, str, bytes)):
             raise ValueError(f"{name}: expected {self.describe()}, got {_shown(value)}")
@@ -134,7 +142,7 @@ class Number(Spec):
             return
         if array.ndim and not self.array:
             raise ValueError(f"{name}: expected one number, got an array of shape {array.shape}")
-        if array.size == 0:
+        if array.size == 0 and not (self.array and self.empty_ok):
             raise ValueError(f"{name}: expected {self.describe()}, got an empty array")
         if self.deferred:
             return

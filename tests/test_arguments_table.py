@@ -20,11 +20,15 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
+import fitting
 import fitting.measurements
 import rippljax as rj
 import rippljax.afm  # noqa: F401 - imported so that its rows are declared
 import rippljax.distributed  # noqa: F401
 from rippljax import arguments as arg
+from fitting.models import model_for
+from fitting.problem import make_problem
+from fitting.profile import ProfileData
 from rippljax.afm import Topography
 
 #: The callables of the public namespaces that are classes or tables, not functions (with why they need no row):
@@ -35,12 +39,17 @@ NOT_FUNCTIONS = {
     # solvers: their resolution is checked against the scene by ``solver.validate(scene)`` at every door
     "AbstractTipSolver", "DynamicTip", "QuasistaticTracker", "SmoothTracker",
 }
+#: The same for the fitting layer's namespace: the result and data types and its error (built by its readers
+#: and fits, or raised by them)
+FITTING_NOT_FUNCTIONS = {"FitResult", "LoadSeries", "MeasurementError", "OneLoad", "ProfileData", "Series"}
 #: The functions of the other namespaces users call whose rows are required too (module -> names): the AFM
 #: readers and the measurement of an image, the series readers. A namespace's new door is one entry here.
 DOORS = {
     "rippljax.afm": ("read_topography", "read_gwy", "read_npy", "read_text", "measure_image"),
     "rippljax.distributed": ("start",),
     "fitting.measurements": ("read_series", "parse_series", "series_from_arrays", "write_series"),
+    "fitting": ("fit", "fit_viscoplastic", "fit_profile_data", "simulate_series", "simulator_check", "model_for",
+                "plot_fit", "solve", "solve_host", "optimistix_lm", "adam", "lbfgs", "central_difference"),
 }
 
 
@@ -56,18 +65,42 @@ def test_every_public_function_has_a_row():
     assert set(NOT_FUNCTIONS) <= set(rj.__all__)  # the exemptions name what exists
 
 
+def test_every_public_function_of_the_fitting_layer_has_a_row():
+    """Every callable of ``fitting.__all__`` is a class exempted above or a function with a row (the readers
+    keep theirs under ``fitting.measurements``)."""
+    missing = [name for name in fitting.__all__ if callable(getattr(fitting, name)) and
+               name not in FITTING_NOT_FUNCTIONS and getattr(getattr(fitting, name), "accepts", None) not in arg.ACCEPTS]
+    assert not missing, missing
+    assert FITTING_NOT_FUNCTIONS <= set(fitting.__all__)
+    assert {"COLUMNS", "METHODS", "REQUIRED"} <= set(fitting.__all__)  # tables, not callables: no row
+    assert not any(callable(getattr(fitting, n)) for n in ("COLUMNS", "METHODS", "REQUIRED"))
+
+
 # ----------------------------------------------------------------------------- valid values of each spec
 
 SCENE = rj.figure_3("a", length_um=1.0)
 BOUNDS = rj.RegimeBounds(0.5, 0.555, 1.2, 2.0, 0.01, 0.711, 9.7)
 SERIES = fitting.measurements.series_from_arrays(F_N_nN=[10.0], v_um_s=[1.0], wavelength_nm=[100.0],
                                                  wavelength_err_nm=[1.0])
+PROFILE = ProfileData(stats=np.full((2, 4), 0.5), noise_nm=0.1, line_length_nm=2000.0, pixel_nm=10.0, trim=0.1,
+                      degree=1, wavelength_nm=200.0, amplitude_nm=2.0, wavelength_err_nm=5.0,
+                      single_line_lambda_err_nm=10.0, median_line=np.zeros(200), window_nm=(400.0, 1600.0),
+                      levels_nm=np.array([-1.0, 0.0, 1.0]))
+#: a result as a fit reports it (what simulator_check and plot_fit read: never reached, a bad value comes first)
+RESULT = fitting.FitResult(names=("N_nm_s",), values={"N_nm_s": 1.0}, errors={"N_nm_s": 0.1}, fixed={},
+                           identifiable={"N_nm_s": True}, derived={}, chi2=1.0, dof=1, free=("N_nm_s",),
+                           optimiser={}, raw_values={"N_nm_s": 1.0}, head={})
+#: a traceable residual problem of the master-curve fit (for the driver's methods)
+PROBLEM = make_problem(SERIES, model_for(SERIES), rj.master_curves("1d"), {}, model_for(SERIES).bounds(SERIES))
 #: an instance of each class a spec may name (Simulation's row has no other parameter to fill)
 INSTANCES = {
     "rippljax.model.scene:Scene": SCENE,
     "rippljax.regimes:RegimeBounds": BOUNDS,
     "rippljax.afm._topography:Topography": Topography(np.zeros((2, 40)), 10.0),
     "fitting.measurements:Series": SERIES,
+    "fitting.profile:ProfileData": PROFILE,
+    "fitting.result:FitResult": RESULT,
+    "fitting.problem:Problem": PROBLEM,
     "collections.abc:Mapping": {"k_N_m": [2.0]},
     "builtins:tuple": (0.2, 1.6),
     "builtins:str": "a",
@@ -95,6 +128,8 @@ def valid(spec, default):
         return "nm"
     if isinstance(spec, arg.Instance):
         return INSTANCES[spec.types[0]]
+    if isinstance(spec, arg.Callback) and not spec.optional:
+        return lambda *values: values  # never called: the bad value is refused first
     if spec.optional:
         return None
     raise AssertionError(f"no valid value for {spec}")
@@ -130,7 +165,9 @@ def bad(spec) -> st.SearchStrategy:
             drawn = st.one_of(drawn, drawn.map(lambda v: np.array([good, v, good])))
         else:
             drawn = st.one_of(drawn, st.just(np.array([1.0, 2.0])))
-        return st.one_of(drawn, NOT_A_NUMBER, *none)
+        not_numbers = NOT_A_NUMBER.filter(lambda v: not (spec.empty_ok and isinstance(v, list) and not v))
+        words = [st.sampled_from([w for c in spec.choices for w in (c.upper(), c + " ", c[:-1])])] if spec.choices else []
+        return st.one_of(drawn, not_numbers, *words, *none)  # an empty list is an empty array where accepted
     if isinstance(spec, arg.Choice):
         return st.one_of(st.text(max_size=8).filter(lambda t: t not in spec.options),
                          st.sampled_from([1, 2.0, [spec.options[0]]] +
@@ -209,3 +246,22 @@ def test_traced_values_are_left_to_the_function():
         spec.check("x", jnp.asarray(5.0))  # concrete: checked
     gradient = jax.grad(lambda s: rj.steady_taper(jnp.asarray([0.5]), s)[0])(1.0)
     assert np.isfinite(float(gradient))
+
+
+def test_the_fitting_doors_accept_what_their_specs_allow():
+    """The words a number may be (τ "free") pass, a near miss does not; a host problem with every parameter
+    held has an empty point, and its central difference is the empty Jacobian (one of x³ is 3x² + h²)."""
+    tau = arg.ACCEPTS["fitting.fit_viscoplastic"]["tau"]
+    tau.check("tau", "free")
+    tau.check("tau", 1e-6)
+    for word in ("Free", "free ", "fre", "1"):
+        with pytest.raises(ValueError, match="^tau: expected a finite number in \\[1e-06, 1e\\+06\\] s or 'free'"):
+            tau.check("tau", word)
+
+    def batch(X):
+        return np.asarray(X) ** 3, [None] * len(X)
+
+    f, _, jacobian = fitting.central_difference(batch, np.zeros(0), 1e-3)
+    assert f.shape == (0,) and jacobian.shape == (0, 0)
+    f, _, jacobian = fitting.central_difference(batch, [1.0, 2.0], 1e-3)
+    np.testing.assert_allclose(jacobian, np.diag([3.0 + 1e-6, 12.0 + 1e-6]), rtol=1e-9)
