@@ -11,10 +11,24 @@ import dataclasses
 
 from rippljax import arguments as arg
 
+from .measurements import Series
+
 #: the range τ (s) is fitted in (and ``--tau`` accepts)
 TAU_BOUNDS = (1e-6, 1e6)
 
-SERIES = arg.Instance(("fitting.measurements:Series",))
+
+@dataclasses.dataclass(frozen=True)
+class SeriesSpec(arg.Instance):
+    """A :class:`fitting.Series`, and a refusal that says where one comes from."""
+
+    types: tuple = ("fitting.measurements:Series",)
+
+    def check_value(self, name, value):
+        if not isinstance(value, Series):
+            raise ValueError(f"{name}: expected a fitting.Series (fitting.read_series), got {type(value).__name__}")
+
+
+SERIES = SeriesSpec()
 PILEUP = arg.Choice(("1d", "3d"))
 #: {name: value} or (name, value) pairs; names and values are the fit's to check (it knows its parameters)
 FIX = arg.Instance(("builtins:dict", "builtins:list", "builtins:tuple"), optional=True)

@@ -13,9 +13,12 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from rippljax import arguments as arg
 from rippljax.master import master_curves
 
-from .driver import convergence, solve
+from . import accepted
+
+from .driver import METHODS, convergence, solve
 from .measurements import Series
 from .models import canonical_fixes, canonical_name, check_within_bounds, model_for
 from .problem import make_problem, starting_points
@@ -35,6 +38,9 @@ def check_arguments(series, method, curves, tau=None) -> None:
         raise ValueError("series: no rippled row to fit (every row is below the onset)")
 
 
+@arg.accepts(series=accepted.SERIES, pileup=accepted.PILEUP, fix=accepted.FIX, offset=arg.Flag(),
+             method=arg.Choice(METHODS), n_starts=arg.Whole(1, optional=True), progress=arg.Flag(),
+             curves=accepted.CURVES)
 def fit_master(series: Series, *, pileup="1d", fix=None, offset=False, method="lm", n_starts=12, progress=False,
                curves=None) -> FitResult:
     """Fit ``series`` through the master curves of ``pileup`` (arguments as :func:`fitting.fit`), in float64."""
