@@ -55,7 +55,8 @@ def _check_rows(**columns):
 
 
 #: a positive finite value or one per row
-ROW_VALUES = {unit: arg.Number(0.0, lo_open=True, unit=unit, array=True) for unit in ("nm/s", "J s", "N/m", "nm", "um/s")}
+ROW_VALUES = {unit: arg.Number(0.0, lo_open=True, unit=unit, array=True)
+              for unit in ("nm/s", "J s", "N/m", "nm", "um/s")}
 
 
 @arg.accepts("fitting.simulate_series", N_nm_s=ROW_VALUES["nm/s"], N0_J_s=ROW_VALUES["J s"], k_N_m=ROW_VALUES["N/m"],

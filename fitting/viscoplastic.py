@@ -50,7 +50,6 @@ from . import accepted
 from .accepted import TAU_BOUNDS
 from .driver import report, solve_host
 from .master_fit import fit_master
-from .measurements import Series
 from .models import canonical_fixes, canonical_name, check_within_bounds, model_for
 from .result import FitResult
 from .simulator import line_length_over_sigma
