@@ -1,7 +1,8 @@
 """What each public function accepts: one table, and the check at its door.
 
-Every public function of ``rippljax`` and of the fitting layer is declared with :func:`accepts`, one :class:`Spec` per parameter: the declaration is a row
-of :data:`ACCEPTS`, and the wrapped function checks each argument against its
+Every public function of ``rippljax`` and of the fitting layer is declared with
+:func:`accepts`, one :class:`Spec` per parameter: the declaration is a row of
+:data:`ACCEPTS`, and the wrapped function checks each argument against its
 spec before it does anything else, raising a ``ValueError`` that starts with
 the parameter's name (``"n_lines: ..."``; the command line spells it as its
 flag). The same table drives the property test that draws bad values for every
