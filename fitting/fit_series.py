@@ -8,6 +8,10 @@ before any computation, and a bad one is a ValueError naming the parameter.
 
 from __future__ import annotations
 
+from rippljax import arguments as arg
+
+from . import accepted
+from .driver import METHODS
 from .master_fit import check_arguments, fit_master
 from .measurements import Series, refuse_raster_rows
 from .result import FitResult
@@ -16,6 +20,9 @@ from .viscoplastic import fit_viscoplastic
 __all__ = ["FitResult", "fit"]
 
 
+@arg.accepts("fitting.fit", series=accepted.SERIES, pileup=accepted.PILEUP, fix=accepted.FIX, offset=arg.Flag(),
+             method=arg.Choice(METHODS), n_starts=arg.Whole(1, optional=True), progress=arg.Flag(),
+             curves=accepted.CURVES, tau=accepted.TAU_OR_NONE)
 def fit(series: Series, *, pileup="1d", fix=None, offset=False, method="lm", n_starts=None,
         progress=False, curves=None, tau=None) -> FitResult:
     """Fit a series (see the module docstring and docs/sections/fitting.md).
@@ -31,7 +38,7 @@ def fit(series: Series, *, pileup="1d", fix=None, offset=False, method="lm", n_s
     so the exact N0/k symmetry shows as a singular value at rounding level.
     Rows measured on raster images (a ``spacing_nm``) are refused (:func:`refuse_raster_rows`).
     """
-    check_arguments(series, pileup, offset, method, n_starts, progress, curves, tau)
+    check_arguments(series, method, curves, tau)
     refuse_raster_rows(series)
     if tau is not None:
         return fit_viscoplastic(series, tau=tau, pileup=pileup, fix=fix, offset=offset,
