@@ -108,7 +108,7 @@ from .model.scene import SCENE, Scene, validate_scene
 from .simulation import (Simulation, concrete_length_over_sigma, ended_short_message, initial_exposure_fields,
                          initial_surface_on_grid, layout_for)
 from .solvers.base import AbstractTipSolver, Line
-from .solvers.field import Fields, grid_origin, grid_spacing, mirror, potential
+from .solvers.field import Fields, grid_origin, grid_spacing, mirror, potential, read
 from .solvers.hermite import hermite
 from .solvers.integrate import integrate
 from .solvers.layout import Layout
@@ -389,10 +389,15 @@ def _node_offsets(offsets_nm, n_lines: int, dx_nm: float):
 
 
 def _concrete_float(value, name):
+    """``value`` as a Python float, or None while it is traced; ValueError naming ``name`` if it is no number."""
+    if isinstance(value, jax.core.Tracer):
+        return None
     try:
         return float(value)
-    except (TypeError, jax.errors.ConcretizationTypeError, jax.errors.TracerArrayConversionError):
+    except (jax.errors.ConcretizationTypeError, jax.errors.TracerArrayConversionError):
         return None
+    except (TypeError, ValueError):
+        raise ValueError(f"{name}: expected a number, got {value!r}") from None
 
 
 def plan_scan(scene: Scene, layout: Layout, n_lines, spacing_nm, *, pattern="raster", retrace=False, passes=1,
@@ -477,10 +482,6 @@ def _weights(spacing_nm, sigma_nm, count: int, dtype):
     return jnp.exp(-0.5 * d * d)
 
 
-def _scale(fields: Fields, w) -> Fields:
-    return Fields(w * fields.dW, w * fields.d2W)
-
-
 def _add(a: Fields, b: Fields) -> Fields:
     return Fields(a.dW + b.dW, a.d2W + b.d2W)
 
@@ -493,10 +494,6 @@ def _select(flag, a: Fields, b: Fields) -> Fields:
     return Fields(jnp.where(flag, a.dW, b.dW), jnp.where(flag, a.d2W, b.d2W))
 
 
-def _slice(fields: Fields, start, size: int) -> Fields:
-    return Fields(lax.dynamic_slice_in_dim(fields.dW, start, size), lax.dynamic_slice_in_dim(fields.d2W, start, size))
-
-
 def _embed(local: Fields, start, size: int) -> Fields:
     zero = jnp.zeros(size, local.dW.dtype)
     return Fields(lax.dynamic_update_slice_in_dim(zero, local.dW, start, 0),
@@ -506,6 +503,43 @@ def _embed(local: Fields, start, size: int) -> Fields:
 def _mirror_exposure(fields: Fields) -> Fields:
     """The exposure e, e′ mirrored about the line's centre: e → e reversed, e′ → −e′ reversed (exact)."""
     return Fields(fields.dW[::-1], -fields.d2W[::-1])
+
+
+def _zeros(n: int, dtype) -> Fields:
+    return Fields(jnp.zeros(n, dtype), jnp.zeros(n, dtype))
+
+
+def _weighted(prior, ring: Fields, m, w, size: int, dtype) -> Fields:
+    """What the earlier frames (prior, all lines) and this frame's last K lines (ring, weights w) left along y_m."""
+    acc = _zeros(size, dtype) if prior is None else Fields(
+        lax.dynamic_index_in_dim(prior.dW, m, keepdims=False), lax.dynamic_index_in_dim(prior.d2W, m, keepdims=False))
+    if w.shape[0]:
+        acc = _add(acc, Fields(jnp.tensordot(w, ring.dW, 1), jnp.tensordot(w, ring.d2W, 1)))
+    return acc
+
+
+def _push(ring: Fields, own: Fields, last, k, plan: Plan) -> Fields:
+    """The ring of the recent lines' own deposits, a line's put first (at its last stroke) and the oldest dropped."""
+    if not plan.neighbours:
+        return ring
+    own = _embed(own, k, ring.dW.shape[1])
+    pushed = Fields(jnp.concatenate([own.dW[None], ring.dW[:-1]]), jnp.concatenate([own.d2W[None], ring.d2W[:-1]]))
+    return pushed if plan.one_stroke_per_line else _select(last, pushed, ring)
+
+
+def _start_of(first, zero: Fields, base_acc, acc, current, k, size: int, plan: Plan):
+    """The stroke's start on its line's grid: zero + the weighted others' at a line's first stroke, else current."""
+    base_acc = acc if plan.one_stroke_per_line else _select(first, acc, base_acc)
+    base = _add(read(zero, k, size), read(base_acc, k, size))
+    start = base if plan.one_stroke_per_line else _select(first, base, current)
+    return base_acc, base, start
+
+
+def _band(n: int, K: int, spacing_nm, sigma_nm, dtype):
+    """The n×n weights w(m − j) = exp(−((m − j)Δy)²/(2σ²)) of line j on line m, zero beyond K lines."""
+    j = jnp.arange(n)
+    d = (j[:, None] - j[None, :]).astype(dtype) * (spacing_nm / sigma_nm)
+    return jnp.where(jnp.abs(j[:, None] - j[None, :]) <= K, jnp.exp(-0.5 * d * d), 0.0)
 
 
 def _program(scene: Scene, solver: AbstractTipSolver, spacing_nm, layout: Layout, plan: Plan, stroke_offsets=None):
@@ -545,43 +579,19 @@ def _program(scene: Scene, solver: AbstractTipSolver, spacing_nm, layout: Layout
           jnp.asarray(plan.first), jnp.asarray(plan.last), stroke_offsets)
     total = plan.n_strokes * plan.frames
 
-    def zeros_g(n):
-        return Fields(jnp.zeros(n, dtype), jnp.zeros(n, dtype))
-
-    def weighted(prior, ring, m):
-        """What the earlier frames (prior, all lines) and this frame's last K lines (ring) left along y_m."""
-        acc = zeros_g(Gi) if prior is None else Fields(
-            lax.dynamic_index_in_dim(prior.dW, m, keepdims=False), lax.dynamic_index_in_dim(prior.d2W, m, keepdims=False))
-        if K:
-            acc = _add(acc, Fields(jnp.tensordot(w, ring.dW, 1), jnp.tensordot(w, ring.d2W, 1)))
-        return acc
-
-    def push(ring, own, last, k):
-        if not K:
-            return ring
-        own = _embed(own, k, Gi)
-        pushed = Fields(jnp.concatenate([own.dW[None], ring.dW[:-1]]), jnp.concatenate([own.d2W[None], ring.d2W[:-1]]))
-        return pushed if plan.one_stroke_per_line else _select(last, pushed, ring)
-
-    def start_of(first, zero, base_acc, acc, current, k):
-        """The stroke's start on its line's grid: zero + the weighted others' at a line's first stroke, else current."""
-        base_acc = acc if plan.one_stroke_per_line else _select(first, acc, base_acc)
-        base = _add(_slice(zero, k, G), _slice(base_acc, k, G))
-        start = base if plan.one_stroke_per_line else _select(first, base, current)
-        return base_acc, base, start
-
     def stroke(prior, frame, carry, x):
         (ring, base_acc, current), ecarry = carry
         index, m, backward, first, last, k = x
         if plan.progress:
             jax.debug.callback(_report, frame * plan.n_strokes + index, total)
-        base_acc, base, start = start_of(first, F0, base_acc, weighted(prior and prior[0], ring, m), current, k)
+        base_acc, base, start = _start_of(first, F0, base_acc, _weighted(prior and prior[0], ring, m, w, Gi, dtype),
+                                          current, k, G, plan)
         run = _select(backward, mirror(start), start) if plan.any_backward else start
         erun = None
         if carry_e:
             ering, ebase_acc, ecurrent = ecarry
-            ebase_acc, ebase, estart = start_of(first, E0, ebase_acc, weighted(prior and prior[1], ering, m),
-                                                ecurrent, k)
+            eacc = _weighted(prior and prior[1], ering, m, w, Gi, dtype)
+            ebase_acc, ebase, estart = _start_of(first, E0, ebase_acc, eacc, ecurrent, k, G, plan)
             erun = _select(backward, _mirror_exposure(estart), estart) if plan.any_backward else estart
         line = Line(Gamma=Gamma, alpha=alpha, length=length, scene=scene, record=record, tau=tau, initial=run,
                     initial_exposure=erun)
@@ -591,7 +601,7 @@ def _program(scene: Scene, solver: AbstractTipSolver, spacing_nm, layout: Layout
         change = _add(base_acc, _embed(deposit, k, Gi))  # what every stroke so far changed along y_m
         W_as = potential(change, dx) if flat else W0 + potential(change, dx)
         dW_as = change.dW + F0.dW
-        ring = push(ring, deposit, last, k)
+        ring = _push(ring, deposit, last, k, plan)
         complete = (raw.support_end >= length * (1.0 - 1e-5)) & ~raw.slips.overflowed
         ys = {"deposit": deposit, "W": W_as, "dW": dW_as, "landing": raw.slips.landing, "count": raw.slips.count,
               "complete": complete}
@@ -603,14 +613,14 @@ def _program(scene: Scene, solver: AbstractTipSolver, spacing_nm, layout: Layout
                 if plan.any_backward else raw.exposure_fields
             own = _sub(eout, ebase)  # the line's own exposure so far
             ys["own_exposure"] = own
-            ecarry = (push(ering, own, last, k), ebase_acc, eout)
+            ecarry = (_push(ering, own, last, k, plan), ebase_acc, eout)
         if record:
             ys["tip"], ys["support"] = raw.records.tip, raw.records.support
         return ((ring, base_acc, out), ecarry), ys
 
     def frame_scan(prior, frame):
         ring = Fields(jnp.zeros((K, Gi), dtype), jnp.zeros((K, Gi), dtype))
-        carry = (ring, zeros_g(Gi), zeros_g(G))
+        carry = (ring, _zeros(Gi, dtype), _zeros(G, dtype))
         carry = (carry, carry if carry_e else None)
         body = functools.partial(stroke, prior, frame)
         body = jax.checkpoint(body) if plan.checkpoint else body
@@ -626,30 +636,36 @@ def _program(scene: Scene, solver: AbstractTipSolver, spacing_nm, layout: Layout
     def line_deposits(ys):
         return line_totals(ys["deposit"]), (line_totals(ys["own_exposure"]) if carry_e else None)
 
+    ys, T = _frames(frame_scan, line_deposits, plan, _band(plan.n_lines, K, spacing_nm, scene.sigma_nm, dtype), Gi,
+                    dtype)
+    return ys, T, W0, F0, dx, w
+
+
+def _frames(frame_scan, line_deposits, plan: Plan, band, size: int, dtype):
+    """Every frame's per-stroke outputs (stacked) and the lines' total deposits after the last frame.
+
+    A frame after the first starts from what the frames before left: the lines' totals spread over
+    the neighbours by ``band``, the deposit's and (carried) the exposure's alike.
+    """
     if plan.frames == 1:
         ys = frame_scan(None, 0)
         T, _ = line_deposits(ys)
-        ys = jax.tree_util.tree_map(lambda a: a[None], ys)
-    else:
-        n = plan.n_lines
-        j = jnp.arange(n)
-        d = (j[:, None] - j[None, :]).astype(dtype) * (spacing_nm / scene.sigma_nm)
-        band = jnp.where(jnp.abs(j[:, None] - j[None, :]) <= K, jnp.exp(-0.5 * d * d), 0.0)
+        return jax.tree_util.tree_map(lambda a: a[None], ys), T
 
-        def spread(T):
-            return None if T is None else Fields(band @ T.dW, band @ T.d2W)
+    def spread(T):
+        return None if T is None else Fields(band @ T.dW, band @ T.d2W)
 
-        def frame(totals, f):
-            T, TE = totals
-            ys = frame_scan((spread(T), spread(TE)), f)
-            dT, dTE = line_deposits(ys)
-            return (_add(T, dT), None if TE is None else _add(TE, dTE)), ys
+    def frame(totals, f):
+        T, TE = totals
+        ys = frame_scan((spread(T), spread(TE)), f)
+        dT, dTE = line_deposits(ys)
+        return (_add(T, dT), None if TE is None else _add(TE, dTE)), ys
 
-        frame = jax.checkpoint(frame) if plan.checkpoint else frame
-
-        T0 = Fields(jnp.zeros((n, Gi), dtype), jnp.zeros((n, Gi), dtype))
-        (T, _), ys = lax.scan(frame, (T0, T0 if carry_e else None), jnp.arange(plan.frames))
-    return ys, T, W0, F0, dx, w
+    frame = jax.checkpoint(frame) if plan.checkpoint else frame
+    n = plan.n_lines
+    T0 = Fields(jnp.zeros((n, size), dtype), jnp.zeros((n, size), dtype))
+    (T, _), ys = lax.scan(frame, (T0, T0 if plan.carry_exposure else None), jnp.arange(plan.frames))
+    return ys, T
 
 
 def _pixels(W, dW, dx, n_pixels: int):
@@ -667,9 +683,7 @@ def _image_of(scene: Scene, solver: AbstractTipSolver, spacing_nm, stroke_offset
     n, K, G = plan.n_lines, plan.neighbours, layout.n_nodes
     length = jnp.asarray(scene.length_over_sigma, dtype)
     # the final surface along each line's axis: h₀ + Σ_j w(m − j) H_j over the lines within reach
-    j = jnp.arange(n)
-    d = (j[:, None] - j[None, :]).astype(dtype) * (spacing_nm / scene.sigma_nm)
-    band = jnp.where(jnp.abs(j[:, None] - j[None, :]) <= K, jnp.exp(-0.5 * d * d), 0.0)
+    band = _band(n, K, spacing_nm, scene.sigma_nm, dtype)
     final = Fields(band @ T.dW, band @ T.d2W)
     W_final = jax.vmap(lambda f: potential(f, dx))(final)
     W_dep = jax.vmap(lambda f: potential(f, dx))(T)
@@ -691,7 +705,7 @@ def _image_of(scene: Scene, solver: AbstractTipSolver, spacing_nm, stroke_offset
     xi = grid_origin(dtype) + jnp.arange(G) * dx
     record = scene.outputs.per_step
 
-    def stroke_observables(h, landing, count, tip, support, back):
+    def stroke_observables(h, landing, count, tip, support):
         force = support_nm = None
         if record:
             force = scene.force_scale_nN * (support - tip) if scene.outputs.lateral_force else None
@@ -702,7 +716,7 @@ def _image_of(scene: Scene, solver: AbstractTipSolver, spacing_nm, stroke_offset
 
     tips = flat_ys.get("tip", jnp.zeros(flat_ys["count"].shape))
     supports = flat_ys.get("support", jnp.zeros(flat_ys["count"].shape))
-    obs = jax.vmap(stroke_observables)(profile, flat_ys["landing"], flat_ys["count"], tips, supports, back_all)
+    obs = jax.vmap(stroke_observables)(profile, flat_ys["landing"], flat_ys["count"], tips, supports)
     # slips in the image's frame: a backward stroke's own ξ runs from the line's end
     logged = jnp.arange(flat_ys["landing"].shape[1])[None] < flat_ys["count"][:, None]
     own = flat_ys["landing"]

@@ -402,6 +402,11 @@ def test_a_traced_spacing_needs_its_neighbours():
         jax.grad(lambda dy: rj.raster(SCENE, 2, dy).observables().amplitude_nm)(40.0)
 
 
+def test_the_plan_names_a_spacing_that_is_no_number():
+    with pytest.raises(ValueError, match="^spacing_nm: expected a number, got 'abc'"):
+        scans.plan_scan(SCENE, LAYOUT, 2, "abc")
+
+
 @pytest.mark.slow
 def test_image_gradients_against_finite_differences():
     # 4 lines 2σ apart (where the image's forward map is smooth), float64: AD of the image's amplitude and
