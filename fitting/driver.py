@@ -39,6 +39,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import optax
+import optimistix as optx
 
 from rippljax import arguments as arg
 
@@ -71,8 +72,6 @@ def report(progress, text):
 # --------------------------------------------------------------------------- traceable problems
 @functools.partial(jax.jit, static_argnames=("max_steps", "rtol", "atol"))
 def _optimistix_batch(problem, z0, max_steps, rtol, atol):
-    import optimistix as optx
-
     solver = optx.LevenbergMarquardt(rtol=rtol, atol=atol)
 
     def one(z):

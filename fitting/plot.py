@@ -2,11 +2,15 @@
 
 from __future__ import annotations
 
+import jax.numpy as jnp
 import numpy as np
 
 from rippljax import arguments as arg
+from rippljax.master import master_curves
 
 from . import accepted
+from .models import LoadSeries, OneLoad
+from .simulator import line_length_over_sigma, simulate_series
 
 
 @arg.accepts("fitting.plot_fit", result=accepted.RESULT, series=accepted.SERIES, path=arg.Path(optional=True),
@@ -19,11 +23,6 @@ def plot_fit(result, series, path=None, curves=None):
     built without pyplot, so the caller's matplotlib backend is left as it is.
     """
     from matplotlib.figure import Figure
-
-    import jax.numpy as jnp
-    from rippljax.master import master_curves
-
-    from .models import LoadSeries, OneLoad
 
     curves = master_curves(result.pileup) if curves is None else curves
     p = result.raw_values
@@ -46,8 +45,6 @@ def plot_fit(result, series, path=None, curves=None):
                            np.asarray(pred.lateral_force_max_nN))
         source = "master curves"
     else:  # a viscoplastic τ: the model curve through the simulator (40 lines, one batch)
-        from .simulator import line_length_over_sigma, simulate_series
-
         x = np.geomspace(max(x[0], 1e-3 * hi), x[-1], 40) if not by_load else np.linspace(x[0], x[-1], 40)
         F = x if by_load else np.full_like(x, F_ref)
         v = np.full_like(x, v_ref) if by_load else x

@@ -22,6 +22,7 @@ from rippljax.batch import run_lines
 from rippljax.model import groups
 
 from . import accepted
+from .models import LoadSeries, OneLoad
 
 
 class SeriesSimulation(NamedTuple):
@@ -104,8 +105,6 @@ def simulator_check(result, series, *, length_over_sigma=None) -> dict:
     Uses the optimum's raw parameter values (a degenerate N0/k split changes
     nothing: the simulator sees only Γ). Returns a JSON-ready dict.
     """
-    from .models import LoadSeries, OneLoad
-
     p = result.raw_values
     model = OneLoad() if result.model == "one_load" else LoadSeries(offset="F_0_nN" in result.names)
     N, N0, k, sigma = (np.asarray(x) for x in model.row_parameters(p, jnp.asarray(series.F_N_nN), jnp.asarray(series.v_um_s)))

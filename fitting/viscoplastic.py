@@ -45,6 +45,7 @@ import rippljax as rj
 from rippljax import arguments as arg
 from rippljax.batch import run_lines
 from rippljax.model import groups
+from rippljax.regimes import critical_gamma, critical_value
 
 from . import accepted
 from .accepted import TAU_BOUNDS
@@ -388,8 +389,6 @@ def _subset(series, rows):
 
 def _edge(series, model, p, pileup, L, solver):
     """The onset with τ: v_c (one load: `critical_value` over v, vτ/σ following v) or F_c (load series)."""
-    from rippljax.regimes import critical_gamma, critical_value
-
     v_ref = float(np.median(series.v_um_s))
     logp = {n: math.log(v) for n, v in p.items() if n != TAU}
     N, N0, k, sigma = (float(np.exp(a)) for a in np.asarray(_Model(series, model, pileup, L).row_logs(logp))[:, 0])

@@ -23,6 +23,7 @@ from typing import Callable
 import jax
 import jax.numpy as jnp
 import numpy as np
+from jax.experimental import multihost_utils
 from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
 from .line_observables import observables
@@ -125,8 +126,6 @@ class _ChunkRunner:
             x = jax.device_put(jnp.asarray(padded, dtype), self.sharding)
             out, complete = jax.device_get(self.fn(x))
         else:  # jax.distributed: every process holds the whole (small) input, feeds its own shards
-            from jax.experimental import multihost_utils
-
             host = np.asarray(padded, dtype)
             x = jax.make_array_from_callback(host.shape, self.sharding, lambda index: host[index])
             out, complete = multihost_utils.process_allgather(self.fn(x), tiled=True)

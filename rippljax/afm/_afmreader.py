@@ -16,7 +16,9 @@ AFMReader's own log (loguru, to stderr) is switched off.
 
 from __future__ import annotations
 
+import importlib
 import os
+import pathlib
 import re
 
 from ..model.limits import MAX_FILE_BYTES, MAX_IMAGE_PIXELS
@@ -125,9 +127,6 @@ def _read_bounded(path) -> bytes:
 
 def read_vendor(path, channel: str | None = None) -> Topography:
     """Read a vendor file with AFMReader (heights and pixel size in nm, as AFMReader returns them)."""
-    import importlib
-    import pathlib
-
     suffix = pathlib.Path(path).suffix.lower()
     module_name, loader_name, default = VENDOR_FORMATS[suffix]
     try:

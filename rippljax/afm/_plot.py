@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ._level import line_level, steady_columns
 from ._measure import ImageMeasurement
 from ._wavelength import tapered_spectrum
 
@@ -20,8 +21,6 @@ def _shown_line(m: ImageMeasurement) -> int:
 def plot_measurement(m: ImageMeasurement, path, title: str = "") -> None:
     """Write the figure to ``path`` (PNG)."""
     from matplotlib.figure import Figure  # no pyplot: the caller's backend is left as it is
-
-    from ._level import steady_columns
 
     image = m.levelled_nm
     n_panels = 3 if image.shape[0] > 1 else 2
@@ -75,8 +74,6 @@ def aligned_model_line(fit, x_meas_nm):
     """The fitted simulated line sampled at the measured pixels, levelled the same way and shifted (within
     one wavelength, by the maximum of the cross-correlation over the steady part) onto the measured median
     line. The fit itself is phase-free; the shift is for the eye only."""
-    from ._level import line_level, steady_columns
-
     d = fit.details["data"]
     x_sim, h_sim = fit.details["simulator"].profile(fit.raw_values)
     steady = steady_columns(x_meas_nm.size, d.trim)

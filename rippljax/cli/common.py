@@ -10,6 +10,7 @@ import argparse
 import math
 import os
 import re
+import shutil
 import sys
 
 import rippljax as rj
@@ -134,8 +135,6 @@ def add_scene_flags(p):
 
 def figure_suffixes() -> tuple[str, ...]:
     """File suffixes matplotlib can write here ('.png', '.pdf', '.svg', ...; '.pgf' only with its TeX)."""
-    import shutil
-
     import matplotlib
     from matplotlib.backend_bases import FigureCanvasBase
 

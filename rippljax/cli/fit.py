@@ -10,8 +10,10 @@ collected into the result (``warnings`` in ``--json``), never printed as noise.
 
 from __future__ import annotations
 
+import argparse
 import contextlib
 import logging
+import math
 import os
 import sys
 import tempfile
@@ -67,9 +69,6 @@ def add_parser(subparsers):
 
 def _tau_argument(text):
     """--tau: 'free' or a positive number of seconds (the range is checked by the fit)."""
-    import argparse
-    import math
-
     if text.strip().lower() == "free":
         return "free"
     try:

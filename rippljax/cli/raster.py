@@ -18,6 +18,9 @@ import jax
 import numpy as np
 
 from .. import scans
+from ..afm import AfmFileError, MissingPixelSize, Topography, measure_image, read_topography
+from ..afm import write_gwy as write_gwy_file
+from ..plotting import plot_raster
 from ..model.scene import Surface, validate_scene
 from .common import (FLAGS, InputError, add_scene_flags, check_distinct_outputs, check_output_path, finite_float,
                      flag_message, int_flag, json_text, scene_and_solver, write_outputs)
@@ -88,8 +91,6 @@ def _check_scan_flags(args):
 
 def _initial_profile(path):
     """(x_nm, height_nm) of a one-line profile file, x as the file gives it; InputError naming --initial-profile."""
-    from ..afm import AfmFileError, MissingPixelSize, read_topography
-
     if os.path.isdir(path):
         raise InputError(f"--initial-profile: {path!r} is a directory; give one profile file (x_nm,height_nm)")
     try:
@@ -164,16 +165,12 @@ def run(args) -> int:
     force = _force_map(image, heights.shape[1]) if args.lateral_force else None
 
     def write_gwy(path):
-        from ..afm import write_gwy as write
-
         channels = [("Topography", heights, "m")]
         if force is not None:
             channels.append(("Lateral force", np.nan_to_num(force) * 1e-9, "N"))
-        write(path, channels, pixel_nm, spacing)
+        write_gwy_file(path, channels, pixel_nm, spacing)
 
     def write_plot(path):
-        from ..plotting import plot_raster
-
         plot_raster(image, path, which=which, force_map=force)
 
     write_outputs([("--gwy", args.gwy, write_gwy), ("--plot", args.plot, write_plot)])
@@ -194,8 +191,6 @@ def run(args) -> int:
 def _result(args, scene, image, heights, which, pixel_nm, grid_nm, step_nm) -> dict:
     """The JSON: ``rippljax measure``'s of the written image (its keys and numbers, image observables included),
     then what only the simulator knows: every stroke, the first line's 1-D values, the inputs."""
-    from ..afm import Topography, measure_image
-
     spacing = float(args.spacing_nm)
     measured = measure_image(Topography(height_nm=heights, pixel_nm=pixel_nm, line_spacing_nm=spacing,
                                         source="the simulated image"))
