@@ -745,6 +745,17 @@ def _image(scene: Scene, solver: AbstractTipSolver, spacing_nm, layout: Layout, 
                       plan.without_offsets())
 
 
+def _strokes(plan: Plan, out: dict) -> Strokes:
+    """Every stroke's record (all frames, in order) from the plan and the compiled program's outputs."""
+    return Strokes(
+        line=np.tile(np.asarray(plan.line), plan.frames),
+        frame=np.repeat(np.arange(plan.frames), plan.n_strokes),
+        backward=np.tile(np.asarray(plan.backward), plan.frames),
+        observables=out["obs"], landing_nm=out["landing"], profile_nm=out["profile"], complete=out["complete"],
+        lateral_force_nN=out["force"], support_nm=out["support"], exposure_s=out["exposure"],
+    )
+
+
 @arg.accepts(
     "rippljax.raster", scene=SCENE, n_lines=arg.Whole(1), spacing_nm=arg.Number(0.0, math.inf, lo_open=True, unit="nm"),
     pattern=arg.Choice(PATTERNS), retrace=arg.Flag(), passes=arg.Whole(1), frames=arg.Whole(1),
@@ -803,13 +814,7 @@ def raster(scene: Scene, n_lines: int, spacing_nm, *, pattern: str = "raster", r
         if not ok:
             bad = int(np.argmin(np.asarray(out["complete"])))
             raise ValueError(f"length_um: {ended_short_message(f'stroke {bad} of the image')}")
-    strokes = Strokes(
-        line=np.tile(np.asarray(plan.line), plan.frames),
-        frame=np.repeat(np.arange(plan.frames), plan.n_strokes),
-        backward=np.tile(np.asarray(plan.backward), plan.frames),
-        observables=out["obs"], landing_nm=out["landing"], profile_nm=out["profile"], complete=out["complete"],
-        lateral_force_nN=out["force"], support_nm=out["support"], exposure_s=out["exposure"],
-    )
+    strokes = _strokes(plan, out)
     return RasterImage(
         height_nm=out["height"], as_scanned_nm=out["as_scanned"], deposit_nm=out["deposit"], x_nm=out["x"] + used.min(),
         y_nm=jnp.arange(plan.n_lines) * spacing_nm, pixel_nm=out["pixel"], spacing_nm=spacing_nm,
@@ -961,13 +966,7 @@ def raster_batch(scenes, n_lines: int, spacing_nm, *, offsets_nm=None, pattern: 
             i = int(np.argmax(short))
             bad = int(np.argmin(np.asarray(out["complete"][i])))
             raise ValueError(f"length_um: {ended_short_message(f'stroke {bad} of member {i} of the batch')}")
-    strokes = Strokes(
-        line=np.tile(np.asarray(widest.line), widest.frames),
-        frame=np.repeat(np.arange(widest.frames), widest.n_strokes),
-        backward=np.tile(np.asarray(widest.backward), widest.frames),
-        observables=out["obs"], landing_nm=out["landing"], profile_nm=out["profile"], complete=out["complete"],
-        lateral_force_nN=out["force"], support_nm=out["support"], exposure_s=out["exposure"],
-    )
+    strokes = _strokes(widest, out)
     return RasterBatch(
         height_nm=out["height"], as_scanned_nm=out["as_scanned"], deposit_nm=out["deposit"],
         x_nm=out["x"] + np.asarray([u.min() for u in used])[:, None], y_nm=out["y"], pixel_nm=out["pixel"],
