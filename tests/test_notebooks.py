@@ -220,18 +220,55 @@ _EXECUTED: dict = {}
 def executed(path: pathlib.Path):
     """The notebook as committed and as executed now from a clean kernel (once per session; cached)."""
     if path not in _EXECUTED:
-        import nbclient
         import nbformat
 
         committed = nbformat.read(path, as_version=4)
         fresh = nbformat.read(path, as_version=4)
         if path.name == "explore.ipynb":
             fresh.cells.append(nbformat.v4.new_code_cell(EXPLORE_CELL))
-        client = nbclient.NotebookClient(fresh, timeout=600, kernel_name="python3",
-                                         resources={"metadata": {"path": str(path.parent)}})
-        client.execute()
+        fresh = _execute_with_a_watchdog(fresh, path)
         _EXECUTED[path] = (committed, fresh)
     return _EXECUTED[path]
+
+
+#: Wall-clock seconds one notebook's execution may take before it counts as hung (the slowest takes
+#: minutes on 2 cores); per cell, nbclient's own timeout.
+NOTEBOOK_WALL_S = 900
+
+
+def _execute_with_a_watchdog(notebook, path: pathlib.Path):
+    """Execute ``notebook`` in a fresh kernel; if it has not finished within NOTEBOOK_WALL_S, once more.
+
+    The Jupyter messaging between client and kernel can lose a reply: the kernel is idle, the
+    client waits for ever (nbclient's per-cell timeout did not fire in such a hang). A hang is
+    cancelled (the kernel shut down) and the notebook run again from a clean copy; a second
+    hang, or any error of the notebook itself, fails the test.
+    """
+    import asyncio
+    import copy
+
+    import nbclient
+
+    async def finished(client) -> bool:
+        task = asyncio.ensure_future(client.async_execute())
+        done, _ = await asyncio.wait({task}, timeout=NOTEBOOK_WALL_S)
+        if task in done:
+            task.result()  # the notebook's own error, if it raised one
+            return True
+        task.cancel()  # a hang: nbclient shuts the kernel down as the task unwinds
+        try:
+            await task
+        except BaseException:  # noqa: BLE001 - whatever the cancelled run raised (e.g. "kernel died") is the hang's
+            pass
+        return False
+
+    for _ in range(2):
+        fresh = copy.deepcopy(notebook)
+        client = nbclient.NotebookClient(fresh, timeout=600, kernel_name="python3",
+                                         resources={"metadata": {"path": str(path.parent)}})
+        if asyncio.run(finished(client)):
+            return fresh
+    raise AssertionError(f"{path.name}: execution hung twice ({NOTEBOOK_WALL_S} s each)")
 
 
 def stdout_of(cell) -> str:
