@@ -46,6 +46,16 @@ def _shown(value) -> str:
     return text if len(text) <= 60 else text[:60] + "..."
 
 
+def _concrete_or_refused(name, value, expected: str):
+    """``value`` as a float64 array, None when it is traced, or ValueError naming ``name`` when it is not numbers."""
+    if _traced(value):
+        return None
+    try:
+        return concrete_array(value)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name}: expected {expected}, got {_shown(value)}") from None
+
+
 class Spec:
     """What one parameter accepts; ``check(name, value)`` raises ValueError naming it."""
 
@@ -134,10 +144,7 @@ class Number(Spec):
             return
         if isinstance(value, (bool, np.bool_, str, bytes)):
             raise ValueError(f"{name}: expected {self.describe()}, got {_shown(value)}")
-        try:
-            array = concrete_array(value)
-        except (TypeError, ValueError):
-            raise ValueError(f"{name}: expected {self.describe()}, got {_shown(value)}") from None
+        array = _concrete_or_refused(name, value, self.describe())
         if array is None:
             return
         if array.ndim and not self.array:
@@ -174,12 +181,7 @@ class Image(Spec):
     optional: bool = False
 
     def check_value(self, name, value):
-        if _traced(value):
-            return
-        try:
-            array = concrete_array(value)
-        except (TypeError, ValueError):
-            raise ValueError(f"{name}: expected a 2-D array of heights, got {_shown(value)}") from None
+        array = _concrete_or_refused(name, value, "a 2-D array of heights")
         if array is None:
             return
         if array.ndim != 2:
